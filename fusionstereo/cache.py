@@ -27,10 +27,12 @@ def _nbytes(value: Any) -> int:
 
 class StageCache:
     def __init__(self, max_bytes: int = 2 << 30, folder: str | os.PathLike | None = None,
-                 enabled: bool = True):
+                 enabled: bool = True, max_disk_item: int = 64 << 20):
         self.max_bytes = max_bytes
         self.folder = Path(folder) if folder else None
         self.enabled = enabled
+        # per-pixel score volumes (hundreds of MB) cost more to write and read than to compute
+        self.max_disk_item = max_disk_item
         self._mem: OrderedDict[str, tuple[Any, int]] = OrderedDict()
         self._bytes = 0
         self._lock = threading.Lock()
@@ -59,7 +61,7 @@ class StageCache:
         self.misses += 1
         value = compute()
         self._put(full, value)
-        if self.folder is not None:
+        if self.folder is not None and _nbytes(value) <= self.max_disk_item:
             self.folder.mkdir(parents=True, exist_ok=True)
             tmp = self.folder / f".{full}.{os.getpid()}.tmp"
             with open(tmp, "wb") as f:

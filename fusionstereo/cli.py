@@ -318,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_fis(sub)
     from .cli_analyze import add_parser as add_analyze
     add_analyze(sub)
+    from .cli_study import add_parser as add_study
+    add_study(sub)
     return p
 
 

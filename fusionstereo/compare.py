@@ -159,7 +159,7 @@ def views_figure(pid, per_cond, names, method, disparities, path):
         axes[0][k].set_title(f"right view, {c}", fontsize=8)
         if "disp" in v:
             axes[1][k].imshow(np.ma.masked_invalid(v["disp"]), cmap="turbo", vmin=disparities[0], vmax=disparities[1])
-            axes[1][k].set_title(f"{method}, {c}", fontsize=8)
+            axes[1][k].set_title(f"disparity, {c}", fontsize=8)
     for ax in axes.ravel():
         ax.set_axis_off()
     fig.suptitle(f"{pid}: views and disparity maps ({method})", fontsize=10)

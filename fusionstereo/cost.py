@@ -37,6 +37,10 @@ INVARIANCES = frozenset({
 
 
 def n_threads() -> int:
+    # FUSIONSTEREO_THREADS: a study's worker processes set 1 so that they do not oversubscribe cores
+    env = os.environ.get("FUSIONSTEREO_THREADS")
+    if env and env.isdigit() and int(env) > 0:
+        return int(env)
     return max(1, min(4, os.cpu_count() or 1))
 
 

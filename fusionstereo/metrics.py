@@ -62,12 +62,12 @@ def evaluate(disp: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None,
     return out
 
 
-def evaluate_pair(disp: np.ndarray, pair) -> dict[str, float]:
+def evaluate_pair(disp: np.ndarray, pair, thresholds=(0.5, 1.0, 2.0, 4.0)) -> dict[str, float]:
     """Metrics over all known pixels, plus ``nonocc_*`` over non-occluded ones."""
-    out = evaluate(disp, pair.gt)
+    out = evaluate(disp, pair.gt, thresholds=thresholds)
     mask = pair.nonocc
     if mask is None:
         mask = occlusion_from_disparities(pair.gt, pair.gt_right)
-    for k, v in evaluate(disp, pair.gt, mask).items():
+    for k, v in evaluate(disp, pair.gt, mask, thresholds).items():
         out[f"nonocc_{k}"] = v
     return out

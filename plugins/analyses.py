@@ -29,16 +29,7 @@ class AnalysisResult:
     summary: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        def clean(v):
-            if isinstance(v, dict):
-                return {str(k): clean(x) for k, x in v.items()}
-            if isinstance(v, (list, tuple)):
-                return [clean(x) for x in v]
-            if isinstance(v, (np.floating, float)):
-                return None if not np.isfinite(v) else float(v)
-            if isinstance(v, np.integer):
-                return int(v)
-            return v
+        from fusionstereo.io import jsonable as clean
         return {"summary": clean(self.summary), "figures": self.figures,
                 "tables": {k: clean(t.reset_index().to_dict(orient="records"))
                            for k, t in self.tables.items()}}
@@ -185,7 +176,11 @@ class Desirability(Analysis):
         def predict(x):
             return {r: float(m.predict_coded(x)[0]) for r, m in models.items()}
 
-        x, D, ds, ys = DS.optimise(predict, goals, [(-e, e) for e in extent], seed=self.seed)
+        def predict_many(X):
+            return {r: m.predict_coded(X) for r, m in models.items()}
+
+        x, D, ds, ys = DS.optimise(predict, goals, [(-e, e) for e in extent], seed=self.seed,
+                                   predict_many=predict_many)
         natural = {f.name: float(f.to_natural(v)) for f, v in zip(factors, x)}
         res = AnalysisResult()
         res.tables["optimum"] = pd.DataFrame(
@@ -229,6 +224,8 @@ class Validation(Analysis):
                     raise InputError(f"validation: every point needs {c!r}")
             m = fit_rsm(data, factors, r, self.model)
             table = m.predict(pts[[f.name for f in factors]], alpha=self.alpha)
+            if "setting" in pts:
+                table.insert(0, "setting", pts["setting"].astype(str).to_numpy())
             table["observed"] = pts[r].to_numpy(float)
             table["error_%"] = 100 * (table["observed"] - table["fit"]) / table["observed"].where(
                 table["observed"] != 0)

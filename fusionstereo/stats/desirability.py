@@ -66,7 +66,7 @@ def composite(ds: np.ndarray, weights) -> np.ndarray:
     return np.where((ds <= 0).any(axis=0), 0.0, out)
 
 
-def optimise(predict, goals, bounds, seed: int = 0, starts: int = 30):
+def optimise(predict, goals, bounds, seed: int = 0, starts: int = 30, predict_many=None):
     """Maximise D over the box ``bounds`` (coded units) from a seeded multi-start.
 
     ``predict(x) -> {response: value}`` for one coded point. Returns (x, D, d_i, y_i).
@@ -83,6 +83,14 @@ def optimise(predict, goals, bounds, seed: int = 0, starts: int = 30):
         return float(composite(ds[:, None], [g.weight for g in goals])[0]), ds, y
 
     candidates = [0.5 * (lo + hi)] + list(lo + (hi - lo) * rng.random((starts, k)))
+    if predict_many is not None:
+        # screen many seeded points at once, polish only the best few (same optimum, far
+        # fewer scalar evaluations)
+        X = np.vstack([0.5 * (lo + hi), lo + (hi - lo) * rng.random((200 * starts, k))])
+        ys = predict_many(X)
+        ds = np.array([g.d(np.asarray(ys[g.response])) for g in goals])
+        Dv = composite(ds, [g.weight for g in goals])
+        candidates = list(X[np.argsort(-Dv, kind="stable")[:5]])
     best = None
     for x0 in candidates:
         for method in ("L-BFGS-B", "Nelder-Mead"):

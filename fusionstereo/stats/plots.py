@@ -74,11 +74,20 @@ def contour_surface(model, factors, i, j, path_contour, path_surface, fixed_code
     fig.colorbar(cs, ax=ax, label=model.response)
     ax.set_xlabel(factors[i].name)
     ax.set_ylabel(factors[j].name)
+    title = f"{model.response}: contour"
     if model.stationary and "natural" in model.stationary:
         s = model.stationary["natural"]
-        ax.plot(s[factors[i].name], s[factors[j].name], "r*", ms=12, label=model.stationary["kind"])
-        ax.legend(fontsize=8)
-    ax.set_title(f"{model.response}: contour")
+        x, y = s[factors[i].name], s[factors[j].name]
+        inside = NA.min() <= x <= NA.max() and NB.min() <= y <= NB.max()
+        if inside:
+            ax.plot(x, y, "r*", ms=12, label=model.stationary["kind"])
+            ax.legend(fontsize=8)
+        else:
+            # marking it would stretch the axes away from the region that was run
+            title += f"\n({model.stationary['kind']} outside: {factors[i].name}={x:.3g}, {factors[j].name}={y:.3g})"
+        ax.set_xlim(NA.min(), NA.max())
+        ax.set_ylim(NB.min(), NB.max())
+    ax.set_title(title, fontsize=10)
     out1 = _save(fig, path_contour)
     fig = plt.figure(figsize=(5.6, 4.4))
     ax = fig.add_subplot(projection="3d")
@@ -155,8 +164,9 @@ def predicted_vs_observed(table, response, path):
     m, M = np.nanmin(np.r_[obs, lo]), np.nanmax(np.r_[obs, hi])
     pad = 0.05 * (M - m + 1e-9)
     ax.plot([m - pad, M + pad], [m - pad, M + pad], "k--", lw=1, label="predicted = observed")
-    for k, (o, f) in enumerate(zip(obs, fit), 1):
-        ax.annotate(str(k), (o, f), textcoords="offset points", xytext=(5, 5), fontsize=8)
+    labels = table["setting"].astype(str).tolist() if "setting" in table else [str(k) for k in range(1, len(obs) + 1)]
+    for label, o, f in zip(labels, obs, fit):
+        ax.annotate(label, (o, f), textcoords="offset points", xytext=(5, 5), fontsize=8)
     ax.set_xlabel(f"observed {response}")
     ax.set_ylabel(f"predicted {response}")
     ax.legend(fontsize=8)

@@ -81,7 +81,10 @@ class RSMResult:
         return out
 
     def predict_coded(self, x: np.ndarray) -> np.ndarray:
-        return design_matrix(np.atleast_2d(x), self.terms) @ self._model.params
+        beta = self.__dict__.get("_beta")
+        if beta is None:  # the optimiser calls this thousands of times: no pandas on the way
+            beta = self.__dict__["_beta"] = np.asarray(self._model.params, float)
+        return design_matrix(np.atleast_2d(np.asarray(x, float)), self.terms) @ beta
 
 
 def _coef_table(res, labels) -> pd.DataFrame:

@@ -1,0 +1,139 @@
+"""From stored runs to the tables an analysis plugin reads, and the analyses of a study.
+
+Scopes (``scope`` of an analysis in a study file):
+  per-condition      one analysis per condition; rows are design runs x pairs x seeds
+  across-conditions  one analysis; a response column per condition, ``error@11-20``
+                     (desirability over the conditions, S/N over conditions as an outer array)
+  pooled             one analysis; every condition's runs as rows
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import FusionStereoError
+from .schema import AnalysisSpec, Experiment, Study
+
+
+@dataclass
+class Outcome:
+    experiment: str
+    analysis: str
+    scope: str
+    key: str                       # condition name, "all" or "pooled"
+    result: object = None          # AnalysisResult
+    error: str | None = None
+    notes: list = field(default_factory=list)
+
+
+def long_frame(exp: Experiment, runs, results) -> pd.DataFrame:
+    """One row per (design row, condition, pair, replicate) with the responses' values."""
+    rows = []
+    for r in runs:
+        res = results.get(r.id, {})
+        row = {"row": r.row, "kind": r.kind, **r.factors, "condition": r.condition, "pair": r.pair,
+               "replicate": r.replicate, "run_id": r.id, "status": res.get("status", "missing")}
+        metrics = res.get("metrics") or {}
+        for name, resp in exp.responses.items():
+            v = metrics.get(resp.column)
+            row[name] = float(v) if v is not None and res.get("status") == "ok" else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def scoped_tables(exp: Experiment, spec: AnalysisSpec, long: pd.DataFrame, conditions):
+    """[(key, table, response columns, {column: Response})] for the analysis' scope."""
+    names = [f.name for f in exp.factors]
+    if spec.scope == "per-condition":
+        return [(c, long[long["condition"] == c], list(spec.responses),
+                 {r: exp.responses[r] for r in spec.responses}) for c in conditions]
+    if spec.scope == "pooled":
+        return [("pooled", long, list(spec.responses), {r: exp.responses[r] for r in spec.responses})]
+    wide = (long.groupby(["row", "pair", "replicate"] + names + ["condition"], sort=True)
+            [list(spec.responses)].mean().unstack("condition"))
+    wide.columns = [f"{r}@{c}" for r, c in wide.columns]
+    for c in [f"{r}@{c}" for r in spec.responses for c in conditions]:
+        if c not in wide.columns:
+            wide[c] = np.nan
+    cols = [f"{r}@{c}" for r in spec.responses for c in conditions]
+    wide = wide.reset_index()[["row", "pair", "replicate"] + names + cols]
+    return [("all", wide, cols, {f"{r}@{c}": exp.responses[r] for r in spec.responses for c in conditions})]
+
+
+def _clean(table, responses, outcome):
+    bad = table[responses].isna().any(axis=1)
+    if bad.any():
+        outcome.notes.append(f"{int(bad.sum())} of {len(table)} rows excluded: a run failed or "
+                             f"gave no value ({', '.join(map(str, table.loc[bad, 'row'].unique()[:8]))})")
+    return table[~bad]
+
+
+def _goals(table, cols, specs) -> dict:
+    goals = {}
+    for c in cols:
+        spec = specs[c].goal_spec()
+        y = table[c].to_numpy(float)
+        lo, hi = float(np.nanmin(y)), float(np.nanmax(y))
+        if hi <= lo:
+            hi = lo + 1.0
+        spec.setdefault("lower", lo)
+        spec.setdefault("upper", hi)
+        if spec["goal"] == "target":
+            spec.setdefault("target", 0.5 * (spec["lower"] + spec["upper"]))
+        goals[c] = spec
+    return goals
+
+
+def run_analysis(spec: AnalysisSpec, exp: Experiment, key, table, cols, specs, out: Path, reg,
+                 seed: int, extra=None) -> Outcome:
+    outcome = Outcome(exp.name, spec.plugin, spec.scope, key)
+    params = dict(spec.params)
+    try:
+        table = _clean(table, cols, outcome)
+        if table.empty:
+            raise FusionStereoError("no finished runs to analyse")
+        if spec.plugin == "desirability":
+            if not params.get("goals"):
+                params["goals"] = _goals(table, cols, specs)
+            params.setdefault("seed", seed)
+        if extra:
+            params.update(extra)
+        analysis = reg.create("analysis", spec.plugin, params, f"analysis {spec.plugin!r}")
+        outcome.result = analysis.run(table, exp.factors, cols, out)
+    except FusionStereoError as exc:
+        outcome.error = str(exc)
+    except Exception as exc:  # an analysis plugin's bug must not lose the runs or the report
+        outcome.error = f"{type(exc).__name__}: {exc}"
+    return outcome
+
+
+def optimum_of(outcomes: list[Outcome], exp: Experiment, conditions) -> dict[str, dict] | None:
+    """condition -> optimum settings, from the experiment's desirability analysis."""
+    for o in outcomes:
+        if o.analysis == "desirability" and o.result is not None:
+            opt = o.result.summary["optimum"]
+            if o.key in ("all", "pooled"):
+                return {c: opt for c in conditions}
+    found = {o.key: o.result.summary["optimum"] for o in outcomes
+             if o.analysis == "desirability" and o.result is not None and o.key in conditions}
+    return found or None
+
+
+def validation_points(spec: AnalysisSpec, exp: Experiment, optimum, conditions):
+    """condition -> [(label, settings)]; 'optimum' needs a desirability result."""
+    out = {c: [] for c in conditions}
+    for k, p in enumerate(spec.at):
+        if p == "optimum":
+            if optimum is None:
+                continue
+            for c in conditions:
+                if c in optimum:
+                    out[c].append(("optimum", dict(optimum[c])))
+        else:
+            settings = {n: v for n, v in p.items() if n != "label"}
+            for c in conditions:
+                out[c].append((p.get("label", f"point {k + 1}"), settings))
+    return out

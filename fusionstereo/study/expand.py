@@ -1,0 +1,134 @@
+"""Experiments x conditions x pairs x replicates -> runs, each with an id made of its content.
+
+Two design rows that set the same values (a Taguchi array's and a CCD's centre, or the five
+centre points of a CCD under a deterministic matcher) are one run: computed once, looked up by
+every row that asks for it.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import FusionStereoError
+from .schema import Experiment, Study, StudyError, canonical
+
+
+@dataclass
+class Run:
+    id: str
+    experiment: str
+    phase: str             # "design" or "validation"
+    row: int               # design row (1-based) or validation point (1-based)
+    kind: str              # factorial, axial, center, orthogonal, sample, validation
+    factors: dict          # factor -> value as run (natural units)
+    coded: dict
+    condition: str
+    pair: str
+    replicate: int
+    seed: int
+    method: dict           # {"plugin": name, "params": {...}}
+    keep_map: bool = False
+    group: str = field(default="", repr=False)
+
+
+def _digest(obj) -> str:
+    return hashlib.sha1(canonical(obj).encode()).hexdigest()[:16]
+
+
+def run_identity(study: Study, method: dict, pair: str, condition: str, seed: int) -> tuple[str, str]:
+    """(run id, group id): the group holds runs that share segmentation and scores."""
+    base = {"dataset": study.dataset, "pair": pair, "condition": condition, "seed": seed,
+            "thresholds": study.thresholds}
+    rid = _digest({**base, "matcher": method["plugin"], "params": method["params"]})
+    if method["plugin"] == "fusion":
+        p = method["params"]
+        upstream = {k: p.get(k) for k in ("support", "segmenter", "costs")}
+        return rid, _digest({**base, "upstream": upstream})
+    return rid, rid
+
+
+class _Checker:
+    """Validates each distinct bound method once (instantiating every stage)."""
+
+    def __init__(self, study, reg):
+        self.study, self.reg, self.seen = study, reg, {}
+
+    def __call__(self, params, where):
+        from .schema import _check_method
+        key = canonical(params)
+        if key not in self.seen:
+            method = dict(self.study.method, params=params)
+            try:
+                _check_method(method, self.study.path, self.reg, where=self.study.method["section"])
+            except StudyError as exc:
+                raise StudyError(f"{self.study.path}: {where}: {str(exc).split(': ', 1)[1]}") from None
+            self.seen[key] = True
+
+
+def bind(study: Study, exp: Experiment, values: dict) -> tuple[dict, dict]:
+    """(method parameters with the factor values set, the values as they will run)."""
+    params = study.method["params"]
+    actual = {}
+    for f in exp.factors:
+        b = exp.bindings[f.name]
+        v = values[f.name]
+        v = v if f.categorical else float(v)
+        actual[f.name] = b.coerce(v)
+        params = b.apply(params, v)
+    return params, actual
+
+
+def _describe(values: dict) -> str:
+    return ", ".join(f"{k}={v:.6g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items())
+
+
+def expand_runs(study: Study, exp: Experiment, rows: list[dict], phase: str, kinds: list[str],
+                coded: list[dict], checker, keep_rows=(), conditions=None) -> list[Run]:
+    runs = []
+    conditions = conditions or study.conditions
+    for r, (values, kind, cod) in enumerate(zip(rows, kinds, coded), start=1):
+        params, actual = bind(study, exp, values)
+        label = "run" if phase == "design" else "validation point"
+        checker(params, f"experiment {exp.name!r} {label} {r} ({_describe(values)})")
+        for cond in conditions:
+            for pair in study.pairs:
+                for rep in range(exp.seeds):
+                    seed = study.seed + rep
+                    method = {"plugin": study.method["plugin"], "params": params}
+                    rid, gid = run_identity(study, method, pair, cond, seed)
+                    runs.append(Run(rid, exp.name, phase, r, kind, actual, cod, cond, pair, rep, seed,
+                                    method, keep_map=(phase == "validation" or r in keep_rows),
+                                    group=gid))
+    return runs
+
+
+def design_runs(study: Study, exp: Experiment, checker) -> list[Run]:
+    try:
+        table = exp.design.build(exp.factors, seed=study.seed)
+    except FusionStereoError as exc:
+        raise StudyError(f"{study.path}: experiment {exp.name!r}.design: {exc}") from None
+    if len(table) == 0:
+        raise StudyError(f"{study.path}: experiment {exp.name!r}: the design has no runs")
+    names = [f.name for f in exp.factors]
+    coded = [{n: float(table.coded[i, j]) for j, n in enumerate(names)} for i in range(len(table))]
+    centre = [i + 1 for i in range(len(table)) if np.allclose(table.coded[i], 0)]
+    return expand_runs(study, exp, table.natural, "design", list(table.kinds), coded, checker,
+                       keep_rows=centre[:1] or [1])
+
+
+def all_design_runs(study: Study, reg) -> dict[str, list[Run]]:
+    """Every experiment's design runs, validated (a run out of a parameter's range is refused)."""
+    checker = _Checker(study, reg)
+    return {e.name: design_runs(study, e, checker) for e in study.experiments}
+
+
+def validation_runs(study: Study, exp: Experiment, points: list[dict], reg, conditions=None) -> list[Run]:
+    coded = []
+    for p in points:
+        coded.append({f.name: (float(f.to_coded(p[f.name])[0]) if f.categorical else
+                               float(f.to_coded(float(p[f.name]))))
+                      for f in exp.factors})
+    return expand_runs(study, exp, points, "validation", ["validation"] * len(points), coded,
+                       _Checker(study, reg), conditions=conditions)

@@ -1,0 +1,323 @@
+"""``fusionstereo run``: validate, expand, execute what the store lacks, analyse, validate at the
+optimum, report.
+
+The same function, without executing, regenerates the report from the store
+(``fusionstereo report DIR``).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import FusionStereoError
+from .analysis import (Outcome, long_frame, optimum_of, run_analysis, scoped_tables,
+                       validation_points)
+from .expand import Run, all_design_runs, validation_runs
+from .progress import Progress
+from .schema import Study, StudyError, parse_study, read_study
+from .store import NAME as STORE_NAME
+from .store import Store
+
+
+@dataclass
+class Summary:
+    out: Path
+    runs: int = 0              # distinct runs the study needs
+    computed: int = 0
+    reused: int = 0            # found in the store (or shared by several design rows)
+    failed: int = 0
+    seconds: float = 0.0
+    optimum: dict = field(default_factory=dict)
+    report: Path | None = None
+    failures: list = field(default_factory=list)
+
+
+@dataclass
+class StudyState:
+    study: Study
+    design: dict               # experiment -> [Run]
+    validation: dict = field(default_factory=dict)     # experiment -> [Run]
+    outcomes: dict = field(default_factory=dict)       # experiment -> [Outcome]
+    validation_outcomes: dict = field(default_factory=dict)
+    results: dict = field(default_factory=dict)
+    executed: dict = field(default_factory=dict)       # run id -> seconds, this invocation
+    vlabels: dict = field(default_factory=dict)        # (experiment, condition) -> point labels
+
+
+def _check_out(out: Path, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise FusionStereoError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not Store.exists(out):
+        raise FusionStereoError(f"--out {out}: the folder holds other files and no {STORE_NAME}; "
+                                "give a new or empty folder (nothing was written)")
+
+
+def _open_store(study: Study, out: Path, design_ids: set[str], force: bool) -> Store:
+    store = Store(out)
+    old_text = store.get_meta("study_text")
+    if old_text is not None and old_text != study.text:
+        old_ids = set(store.get_meta("design_ids", []))
+        stale = sorted((store.done_ids() & old_ids) - design_ids)
+        if stale:
+            if not force:
+                store.close()
+                raise FusionStereoError(
+                    f"{out}: the study file changed so that {len(stale)} finished run(s) no longer "
+                    f"belong to it (e.g. {stale[0]}); run with --force to start afresh (the old "
+                    "store is kept beside the new one)")
+            store.close()
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            keep = out / f"store-{stamp}.sqlite"
+            os.replace(out / STORE_NAME, keep)
+            for ext in ("-wal", "-shm"):
+                side = out / (STORE_NAME + ext)
+                if side.exists():
+                    os.replace(side, out / f"store-{stamp}.sqlite{ext}")
+            store = Store(out)
+    store.set_meta(study_text=study.text, study_path=str(study.path.resolve()),
+                   design_ids=sorted(design_ids), name=study.name)
+    return store
+
+
+def _tasks(study: Study, runs: list[Run], cache: dict, threads: int) -> list[dict]:
+    groups: dict[str, dict] = {}
+    for r in runs:
+        g = groups.setdefault(r.group, {
+            "dataset": study.dataset, "pair": r.pair, "condition": r.condition, "seed": r.seed,
+            "thresholds": study.thresholds, "cache": cache, "threads": threads, "runs": []})
+        if not any(x["id"] == r.id for x in g["runs"]):
+            g["runs"].append({"id": r.id, "plugin": r.method["plugin"], "params": r.method["params"],
+                              "keep_map": r.keep_map})
+        else:
+            for x in g["runs"]:
+                if x["id"] == r.id:
+                    x["keep_map"] = x["keep_map"] or r.keep_map
+    return sorted(groups.values(), key=lambda t: (t["condition"], t["pair"], t["seed"]))
+
+
+def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Path, cache_on: bool,
+            quiet: bool, label: str) -> None:
+    from .worker import run_group
+    done = store.done_ids()
+    distinct = {r.id: r for r in runs}
+    pending = [r for r in distinct.values() if r.id not in done]
+    if not pending:
+        return
+    cache = {"enabled": cache_on, "folder": str(out / "cache") if cache_on else None}
+    threads = max(1, _cores() // max(1, executor.n_workers))
+    tasks = _tasks(state.study, pending, cache, threads)
+    maps = out / "maps"
+    maps.mkdir(parents=True, exist_ok=True)
+    bar = Progress(sum(len(t["runs"]) for t in tasks), label, quiet)
+    try:
+        for i, result in executor.submit_all(run_group, tasks):
+            task = tasks[i]
+            if isinstance(result, BaseException):
+                result = [{"id": r["id"], "status": "failed", "seconds": 0.0,
+                           "error": f"worker lost: {type(result).__name__}: {result}"} for r in task["runs"]]
+            failed = 0
+            for res in result:
+                blob = res.pop("map", None)
+                if blob is not None:
+                    tmp = maps / f".{res['id']}.tmp"
+                    tmp.write_bytes(blob)
+                    os.replace(tmp, maps / f"{res['id']}.npz")
+                run = distinct[res["id"]]
+                store.put(res["id"], {"matcher": run.method["plugin"], "params": run.method["params"],
+                                      "pair": run.pair, "condition": run.condition, "seed": run.seed},
+                          res)
+                state.executed[res["id"]] = res.get("seconds", 0.0)
+                failed += res["status"] != "ok"
+            bar.update(len(result), failed, f"{task['condition']} {task['pair']}")
+    finally:
+        bar.close()
+
+
+def _cores():
+    from .executor import cores
+    return cores()
+
+
+def analyse(state: StudyState, store: Store, out: Path, reg) -> None:
+    study = state.study
+    state.results = store.results()
+    for exp in study.experiments:
+        long = long_frame(exp, state.design[exp.name], state.results)
+        outcomes = []
+        for spec in exp.analyses:
+            if spec.plugin == "validation":
+                continue
+            for key, table, cols, specs in scoped_tables(exp, spec, long, study.conditions):
+                fig_dir = out / "figures" / _safe(exp.name) / _safe(key) / spec.plugin
+                outcomes.append(run_analysis(spec, exp, key, table, cols, specs, fig_dir, reg, study.seed))
+        state.outcomes[exp.name] = outcomes
+
+
+def plan_validation(state: StudyState, reg) -> list[Run]:
+    study = state.study
+    runs = []
+    for exp in study.experiments:
+        optimum = optimum_of(state.outcomes.get(exp.name, []), exp, study.conditions)
+        exp_runs = []
+        for spec in exp.analyses:
+            if spec.plugin != "validation":
+                continue
+            points = validation_points(spec, exp, optimum, study.conditions)
+            for cond, pts in points.items():
+                state.vlabels[(exp.name, cond)] = [label for label, _ in pts]
+            # one list of settings shared by the conditions when they agree (the usual case)
+            by_settings: dict[str, tuple[list, list]] = {}
+            for cond, pts in points.items():
+                key = json.dumps([p for _, p in pts], sort_keys=True)
+                by_settings.setdefault(key, ([p for _, p in pts], []))[1].append(cond)
+            for pts, conds in by_settings.values():
+                if pts:
+                    exp_runs += validation_runs(study, exp, pts, reg, conditions=conds)
+        state.validation[exp.name] = exp_runs
+        runs += exp_runs
+    return runs
+
+
+def analyse_validation(state: StudyState, out: Path, reg) -> None:
+    study = state.study
+    for exp in study.experiments:
+        outcomes = []
+        vruns = state.validation.get(exp.name, [])
+        spec = next((a for a in exp.analyses if a.plugin == "validation"), None)
+        if spec is None:
+            continue
+        if not vruns:
+            outcomes.append(Outcome(exp.name, "validation", spec.scope, "all",
+                                    error="no validation settings (was the optimum found?)"))
+            state.validation_outcomes[exp.name] = outcomes
+            continue
+        long = long_frame(exp, state.design[exp.name], state.results)
+        vlong = long_frame(exp, vruns, state.results)
+        names = [f.name for f in exp.factors]
+        groups = [[c] for c in study.conditions] if spec.scope != "pooled" else [study.conditions]
+        for conds in groups:
+            key = conds[0] if len(conds) == 1 else "pooled"
+            obs = vlong[vlong["condition"].isin(conds)]
+            pts = obs.groupby(["row"] + names, sort=True)[list(spec.responses)].mean().reset_index()
+            if pts.empty:
+                outcomes.append(Outcome(exp.name, "validation", spec.scope, key,
+                                        error="no validation run finished"))
+                continue
+            labels = state.vlabels.get((exp.name, conds[0]), [])
+            fig_dir = out / "figures" / _safe(exp.name) / _safe(key) / "validation"
+            pts.insert(0, "setting", [labels[k - 1] if k - 1 < len(labels) else f"point {k}"
+                                      for k in pts["row"]])
+            o = run_analysis(spec, exp, key, long[long["condition"].isin(conds)], list(spec.responses),
+                             {r: exp.responses[r] for r in spec.responses}, fig_dir, reg, study.seed,
+                             extra={"points": pts.drop(columns=["row"]).to_dict(orient="records")})
+            outcomes.append(o)
+        state.validation_outcomes[exp.name] = outcomes
+
+
+def _safe(text: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(text))
+
+
+def load_state(study: Study, reg) -> StudyState:
+    return StudyState(study, all_design_runs(study, reg))
+
+
+def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
+              executor: str | None = None, workers: int | None = None, cache: bool = True,
+              report: bool = True) -> Summary:
+    from ..registry import get_registry
+    reg = reg or get_registry()
+    t0 = time.perf_counter()
+    out = Path(out)
+    study = read_study(path, reg)
+    state = load_state(study, reg)           # every run validated before anything is written
+    ex_spec = dict(study.executor)
+    if executor is not None:
+        ex_spec = {"plugin": executor}
+    if workers is not None and ex_spec["plugin"] != "serial":
+        ex_spec["workers"] = workers
+    name = ex_spec.pop("plugin")
+    ex = reg.create("executor", name, ex_spec, "executor")
+    _check_out(out, force)
+    design_ids = {r.id for runs in state.design.values() for r in runs}
+    out.mkdir(parents=True, exist_ok=True)
+    store = _open_store(study, out, design_ids, force)
+    try:
+        before = store.done_ids()
+        design = [r for runs in state.design.values() for r in runs]
+        execute(state, design, store, ex, out, cache, quiet, "runs      ")
+        analyse(state, store, out, reg)
+        vruns = plan_validation(state, reg)
+        execute(state, vruns, store, ex, out, cache, quiet, "validation")
+        state.results = store.results()
+        analyse_validation(state, out, reg)
+        summary = _summary(state, out, before, t0)
+        if report:
+            from .report import write_report
+            summary.report = write_report(state, out, reg, summary)
+    finally:
+        store.close()
+    if cache and (out / "cache").is_dir():
+        shutil.rmtree(out / "cache", ignore_errors=True)   # scratch for the workers of one invocation
+    summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def report_only(out, reg=None) -> Summary:
+    """Rebuild tables and report.html from the store of a study folder."""
+    from ..registry import get_registry
+    reg = reg or get_registry()
+    t0 = time.perf_counter()
+    out = Path(out)
+    if not Store.exists(out):
+        raise FusionStereoError(f"{out}: no {STORE_NAME}; is this the --out folder of a study?")
+    store = Store(out)
+    try:
+        text = store.get_meta("study_text")
+        spath = Path(store.get_meta("study_path", str(out / "study.toml")))
+        import tomllib
+        study = parse_study(tomllib.loads(text), spath, text, reg)
+        state = load_state(study, reg)
+        analyse(state, store, out, reg)
+        plan_validation(state, reg)
+        state.results = store.results()
+        analyse_validation(state, out, reg)
+        summary = _summary(state, out, store.done_ids(), t0)
+        from .report import write_report
+        summary.report = write_report(state, out, reg, summary)
+    except StudyError:
+        raise
+    finally:
+        store.close()
+    summary.seconds = time.perf_counter() - t0
+    return summary
+
+
+def _summary(state: StudyState, out: Path, before: set, t0) -> Summary:
+    s = Summary(out)
+    all_runs = [r for runs in list(state.design.values()) + list(state.validation.values()) for r in runs]
+    ids = {r.id for r in all_runs}
+    s.runs = len(ids)
+    s.computed = len(set(state.executed) & ids)
+    s.reused = len(all_runs) - s.computed
+    fails = {rid: state.results[rid] for rid in ids
+             if rid in state.results and state.results[rid]["status"] != "ok"}
+    missing = ids - set(state.results)
+    s.failed = len(fails) + len(missing)
+    by_id = {r.id: r for r in all_runs}
+    s.failures = [{"run": rid, "experiment": by_id[rid].experiment, "condition": by_id[rid].condition,
+                   "pair": by_id[rid].pair, "factors": by_id[rid].factors, "error": f["error"]}
+                  for rid, f in sorted(fails.items())]
+    s.failures += [{"run": rid, "experiment": by_id[rid].experiment, "condition": by_id[rid].condition,
+                    "pair": by_id[rid].pair, "factors": by_id[rid].factors, "error": "not run"}
+                   for rid in sorted(missing)]
+    for exp, outcomes in state.outcomes.items():
+        for o in outcomes:
+            if o.analysis == "desirability" and o.result is not None:
+                s.optimum[f"{exp} ({o.key})"] = {"settings": o.result.summary["optimum"],
+                                                 "D": o.result.summary["D"]}
+    return s

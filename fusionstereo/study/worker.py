@@ -1,0 +1,100 @@
+"""What an executor runs: one group of runs that share a pair, a condition and a seed.
+
+Runs of a group differ only after scoring (``alpha``, the selector, the refiners), so the
+worker's stage cache computes the segmentation and the scores once for all of them. A run
+that raises is returned as failed with its error; the others of the group go on.
+"""
+from __future__ import annotations
+
+import io
+import os
+import time
+import traceback
+from collections import OrderedDict
+
+import numpy as np
+
+_caches: dict = {}
+_pairs: OrderedDict = OrderedDict()
+
+
+def _cache(spec):
+    from ..cache import StageCache
+    key = (spec.get("enabled", True), spec.get("folder"))
+    if key not in _caches:
+        _caches[key] = StageCache(max_bytes=1 << 30, folder=spec.get("folder"),
+                                  enabled=spec.get("enabled", True))
+    return _caches[key]
+
+
+def _pair(task, reg):
+    from ..condition import apply_named
+    from .schema import canonical
+    key = canonical([task["dataset"], task["pair"], task["condition"], task["seed"]])
+    if key not in _pairs:
+        spec = dict(task["dataset"])
+        dataset = reg.create("dataset", spec.pop("plugin"), spec, "data.dataset")
+        base = dataset.load(task["pair"])
+        _pairs[key] = apply_named(base, task["condition"], reg, seed=task["seed"], dataset=dataset,
+                                  pair_id=task["pair"])
+        while len(_pairs) > 4:
+            _pairs.popitem(last=False)
+    return _pairs[key]
+
+
+def encode_map(disp: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, disparity=disp.astype(np.float16))
+    return buf.getvalue()
+
+
+def decode_map(blob: bytes) -> np.ndarray:
+    return np.load(io.BytesIO(blob))["disparity"].astype(np.float32)
+
+
+def run_group(task: dict) -> list[dict]:
+    """Run every run of ``task``; one result dict per run, in order."""
+    from ..metrics import evaluate_pair
+    from ..registry import get_registry
+    if task.get("threads"):
+        os.environ["FUSIONSTEREO_THREADS"] = str(task["threads"])
+    reg = get_registry()
+    cache = _cache(task.get("cache", {}))
+    out = []
+    try:
+        t = time.perf_counter()
+        pair = _pair(task, reg)
+        load_s = time.perf_counter() - t
+    except Exception as exc:  # the pair itself failed: every run of the group fails alike
+        err = _error(exc)
+        return [{"id": r["id"], "status": "failed", "error": err, "seconds": 0.0} for r in task["runs"]]
+    for r in task["runs"]:
+        t = time.perf_counter()
+        try:
+            matcher = reg.create("matcher", r["plugin"], r["params"], "matcher")
+            if hasattr(matcher, "pipeline"):
+                disp = matcher.match(pair, registry=reg, cache=cache, seed=task["seed"])
+            else:
+                disp = matcher.match(pair)
+            if pair.gt is None:
+                raise ValueError(f"pair {task['pair']!r} has no ground truth to score against")
+            metrics = evaluate_pair(disp.values, pair, tuple(task["thresholds"]))
+            seconds = time.perf_counter() - t
+            metrics["seconds"] = seconds
+            timings = {k: float(v) for k, v in disp.timings.items()}
+            timings["load"] = load_s
+            res = {"id": r["id"], "status": "ok", "metrics": metrics, "timings": timings,
+                   "seconds": seconds, "error": None}
+            if r.get("keep_map"):
+                res["map"] = encode_map(disp.values)
+        except Exception as exc:
+            res = {"id": r["id"], "status": "failed", "error": _error(exc),
+                   "seconds": time.perf_counter() - t}
+        out.append(res)
+    return out
+
+
+def _error(exc) -> str:
+    tb = traceback.extract_tb(exc.__traceback__)
+    where = f" (at {os.path.basename(tb[-1].filename)}:{tb[-1].lineno})" if tb else ""
+    return f"{type(exc).__name__}: {exc}{where}"

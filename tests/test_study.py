@@ -1,0 +1,402 @@
+"""The study runner on a small synthetic study: results, resume, determinism, executors,
+failures, malformed files, the report."""
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from fusionstereo.cli import main
+from fusionstereo.study import read_study, run_study
+from fusionstereo.study.expand import all_design_runs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = """
+[study]
+name = "small"
+seed = 3
+
+[data]
+dataset = { plugin = "synthetic", width = 120, height = 90, max_disparity = 8, seeds = [0, 1] }
+conditions = ["11-11", "11-20"]
+
+[pipeline]
+support = { mode = "segments" }
+segmenter = { plugin = "grid", n_segments = 60 }
+costs = { sad = {}, census = {} }
+fuser = { plugin = "mix", inputs = { score = ["census", "sad"] }, weight = 0.5 }
+selector = { plugin = "argmax" }
+
+[executor]
+plugin = "serial"
+
+[[experiment]]
+name = "surface"
+design = { plugin = "ccd", alpha = "face", center = 3 }
+factors.weight = { path = "pipeline.fuser.weight", low = 0.2, high = 1.0 }
+factors.segments = { path = "pipeline.segmenter.n_segments", low = 40, high = 120 }
+responses.error = { metric = "bad-pixel", threshold = 1.0, goal = "minimize" }
+analyses = [
+  "rsm",
+  { plugin = "desirability" },
+  { plugin = "validation", at = ["optimum", { weight = 0.6, segments = 80, label = "middle" }] },
+]
+"""
+
+
+def write(tmp_path, text=SMALL, name="study.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def tables(out):
+    """Every CSV table of a study folder (run ids and results, not timings)."""
+    got = {}
+    for p in sorted((Path(out) / "tables").glob("*.csv")):
+        if p.name == "timings.csv":
+            continue
+        df = pd.read_csv(p)
+        got[p.name] = df.drop(columns=[c for c in df.columns if c in ("seconds",)])
+    return got
+
+
+def assert_same_tables(a, b):
+    ta, tb = tables(a), tables(b)
+    assert ta.keys() == tb.keys()
+    for name in ta:
+        pd.testing.assert_frame_equal(ta[name], tb[name], check_exact=False, rtol=1e-9, obj=name)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("small")
+    path = write(tmp)
+    summary = run_study(path, tmp / "out", quiet=True)
+    return path, tmp / "out", summary
+
+
+def test_a_study_runs_analyses_and_reports(finished):
+    path, out, s = finished
+    # face-centred CCD, 2 factors, 3 centre points: 11 rows, the 3 centre rows one run;
+    # 2 conditions x 2 pairs; validation at the optimum and at the centre (a design run)
+    assert s.failed == 0
+    new_at_optimum = s.runs - 9 * 4
+    assert new_at_optimum in (0, 4)
+    assert s.reused == (11 + 2) * 4 - s.runs      # centre rows and validation settings shared
+    opt = s.optimum["surface (all)"]["settings"]
+    assert 0.2 <= opt["weight"] <= 1.0 and 40 <= opt["segments"] <= 120
+    html = (out / "report.html").read_text()
+    for section in ("Views and disparity maps", "rsm", "anova", "desirability", "validation",
+                    "Failures", "Timings"):
+        assert section in html
+    assert html.count("data:image/png;base64,") >= 8      # figures embedded, not linked
+    res = json.loads((out / "results.json").read_text())
+    names = {(a["analysis"], a["key"]) for a in res["experiments"]["surface"]["analyses"]}
+    assert ("desirability", "all") in names and ("rsm", "11-20") in names
+    val = pd.read_csv(out / "tables" / "surface__11-11__validation__validation.csv")
+    assert list(val["setting"]) == ["optimum", "middle"]
+    assert (val["segments"] == val["segments"].round()).all()   # an int parameter runs as one
+    # every stored run is the design's or validation's, once
+    with sqlite3.connect(out / "store.sqlite") as c:
+        ids = [r[0] for r in c.execute("SELECT id FROM runs")]
+    assert len(ids) == len(set(ids)) == s.runs
+
+
+def test_pure_error_of_identical_centre_runs_is_stated(finished, tmp_path):
+    _, out, _ = finished
+    # two pairs: the centre runs differ between pairs, so lack of fit is tested
+    res = json.loads((out / "results.json").read_text())
+    rsm = [a for a in res["experiments"]["surface"]["analyses"] if a["analysis"] == "rsm"][0]
+    anova = pd.DataFrame(rsm["tables"]["anova"])
+    anova = anova.set_index(anova["Source"].str.strip())
+    assert anova.loc["Pure Error", "DF"] > 0 and anova.loc["Pure Error", "Adj SS"] > 0
+    assert 0 <= anova.loc["Lack-of-Fit", "P"] <= 1
+    # one pair, one condition: a deterministic matcher repeats its centre run exactly
+    text = SMALL.replace("seeds = [0, 1]", "seeds = [0]").replace('["11-11", "11-20"]', '["11-11"]')
+    s = run_study(write(tmp_path, text), tmp_path / "one", quiet=True)
+    assert s.failed == 0
+    res = json.loads((tmp_path / "one" / "results.json").read_text())
+    rsm = [a for a in res["experiments"]["surface"]["analyses"] if a["analysis"] == "rsm"][0]
+    notes = " ".join(rsm["summary"]["error"]["notes"])
+    assert "pure error is zero" in notes and "lack" in notes
+
+
+def test_resume_computes_nothing_and_tables_are_identical(finished, tmp_path):
+    path, out, first = finished
+    s = run_study(path, out, quiet=True)
+    assert s.computed == 0 and s.reused == first.runs + first.reused
+    # a second study folder from scratch gives the same tables (determinism)
+    s2 = run_study(path, tmp_path / "again", quiet=True)
+    assert s2.computed == first.runs
+    assert_same_tables(out, tmp_path / "again")
+
+
+def test_report_is_rebuilt_from_the_store(finished, tmp_path):
+    _, out, _ = finished
+    import shutil
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    (copy / "report.html").unlink()
+    shutil.rmtree(copy / "tables")
+    assert main(["report", str(copy)]) == 0
+    assert (copy / "report.html").is_file()
+    assert_same_tables(out, copy)
+
+
+def test_processes_and_dask_give_the_serial_numbers(finished, tmp_path):
+    path, out, _ = finished
+    serial = pd.read_csv(out / "tables" / "runs.csv").set_index("run_id").sort_index()
+    for name in ("processes", "dask"):
+        s = run_study(path, tmp_path / name, quiet=True, executor=name, workers=2)
+        assert s.failed == 0
+        other = pd.read_csv(tmp_path / name / "tables" / "runs.csv").set_index("run_id").sort_index()
+        pd.testing.assert_series_equal(serial["bad1"], other["bad1"])
+
+
+def test_stage_cache_scores_once_for_runs_that_differ_downstream(tmp_path):
+    from fusionstereo.study import worker
+    text = SMALL.replace('conditions = ["11-11", "11-20"]', 'conditions = ["11-11"]')
+    text = text.replace("seeds = [0, 1]", "seeds = [0]")
+    text = text.replace('factors.segments = { path = "pipeline.segmenter.n_segments", low = 40, high = 120 }\n', "")
+    text = text.replace('design = { plugin = "ccd", alpha = "face", center = 3 }',
+                        'design = { plugin = "full-factorial", levels = 4 }')
+    text = text.replace(', segments = 80', '')
+    path = write(tmp_path, text)
+    worker._caches.clear()
+    s = run_study(path, tmp_path / "out", quiet=True)
+    assert s.failed == 0 and s.runs >= 4
+    cache = next(iter(worker._caches.values()))
+    # one segmentation and two score volumes computed; every other run reused them
+    assert cache.misses == 3
+    assert cache.hits >= 3 * (s.runs - 1)
+    s_off = run_study(path, tmp_path / "off", quiet=True, cache=False)
+    assert_same_tables(tmp_path / "out", tmp_path / "off")
+    assert s_off.failed == 0
+
+
+# -- a plugin that raises on one run --------------------------------------------------------
+class Fragile:
+    """Median refiner that raises at one level of its parameter (tests only)."""
+    name = "fragile"
+    summary = "raises at level 2"
+
+    def __init__(self, level=1):
+        self.level = level
+        self.params = {"level": level}
+
+    def cache_token(self):
+        return f"fragile:{self.level}"
+
+    def refine(self, disp, ctx):
+        if self.level == 2:
+            raise RuntimeError("fragile refiner: level 2 is broken")
+        return disp
+
+
+def _fragile_module():
+    import types
+
+    from fusionstereo import hookimpl
+    from fusionstereo.params import Param
+    Fragile.parameters = {"level": Param(int, 1, "which level", min=1, max=3)}
+    mod = types.ModuleType("fragile_plugin")
+
+    @hookimpl
+    def register_refiners(register):
+        register(Fragile)
+    mod.register_refiners = register_refiners
+    return mod
+
+
+def test_a_failing_run_is_recorded_and_the_study_completes(tmp_path, registry, capsys):
+    registry.register_module(_fragile_module(), name="fragile_plugin")
+    text = SMALL.replace('selector = { plugin = "argmax" }',
+                         'selector = { plugin = "argmax" }\nrefiners = [{ plugin = "fragile" }]')
+    text = text.replace('factors.segments = { path = "pipeline.segmenter.n_segments", low = 40, high = 120 }',
+                        'factors.level = { path = "pipeline.refiners.0.level", levels = [1, 2, 3] }')
+    text = text.replace('design = { plugin = "ccd", alpha = "face", center = 3 }',
+                        'design = { plugin = "full-factorial" }')
+    text = text.replace('factors.weight = { path = "pipeline.fuser.weight", low = 0.2, high = 1.0 }',
+                        'factors.weight = { path = "pipeline.fuser.weight", levels = [0.2, 1.0] }')
+    text = text.replace('analyses = [\n  "rsm",', 'analyses = [\n  "main-effects",\n]\nx = [')
+    text = text.split("\nx = [")[0] + "\n"
+    path = write(tmp_path, text)
+    code = main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    assert code == 1
+    err = capsys.readouterr().out
+    assert "fragile refiner: level 2 is broken" in err
+    s = json.loads((tmp_path / "out" / "results.json").read_text())
+    failures = s["failures"]
+    # level 2 fails for both weights, 2 conditions, 2 pairs; the other 16 runs are there
+    assert len(failures) == 2 * 2 * 2
+    assert all(f["factors"]["level"] == 2 for f in failures)
+    runs = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv")
+    assert (runs["status"] == "ok").sum() == 16
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "level 2 is broken" in html
+    me = [a for a in s["experiments"]["surface"]["analyses"] if a["analysis"] == "main-effects"]
+    assert me and "excluded" in " ".join(me[0]["notes"])
+
+
+# -- kill and resume --------------------------------------------------------------------------
+def test_killed_study_resumes_to_the_uninterrupted_result(tmp_path, finished):
+    path, reference, first = finished
+    # more work per run so that the kill lands in the middle
+    text = SMALL.replace("width = 120, height = 90", "width = 240, height = 180")
+    path = write(tmp_path, text)
+    out = tmp_path / "killed"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "fusionstereo.cli", "run", str(path), "--out", str(out),
+                             "--quiet", "--executor", "processes", "--workers", "2"], env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    store = out / "store.sqlite"
+    deadline = time.time() + 120
+    n = 0
+    while time.time() < deadline and proc.poll() is None:
+        if store.is_file():
+            try:
+                with sqlite3.connect(store, timeout=1) as c:
+                    n = c.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+            except sqlite3.OperationalError:
+                n = 0
+            if n >= 6:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None, f"the study ended before it could be killed: {proc.stderr.read()}"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    with sqlite3.connect(store) as c:
+        partial = c.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    clean = run_study(path, tmp_path / "clean", quiet=True)
+    total = clean.computed
+    assert 6 <= partial < total
+    s = run_study(path, out, quiet=True)
+    assert s.failed == 0
+    assert s.computed == total - partial            # nothing finished before the kill is redone
+    assert_same_tables(out, tmp_path / "clean")
+    with sqlite3.connect(store) as c:
+        assert c.execute("SELECT COUNT(*), COUNT(DISTINCT id) FROM runs").fetchone() == (total, total)
+
+
+# -- changed study files ----------------------------------------------------------------------
+def test_a_change_that_alters_finished_runs_needs_force(finished, tmp_path, capsys):
+    import shutil
+    path, out, _ = finished
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    # analysis options only: finished runs stay valid, the study resumes
+    write(tmp_path, SMALL.replace('"rsm",', '{ plugin = "rsm", model = "quadratic" },'), "b.toml")
+    assert main(["run", str(tmp_path / "b.toml"), "--out", str(folder), "--quiet"]) == 0
+    # another cost parameter changes every run
+    changed = write(tmp_path, SMALL.replace("sad = {}", "sad = { scale = 0.2 }"), "c.toml")
+    before = sorted(p.name for p in folder.iterdir())
+    assert main(["run", str(changed), "--out", str(folder), "--quiet"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert sorted(p.name for p in folder.iterdir()) == before
+    assert main(["run", str(changed), "--out", str(folder), "--quiet", "--force"]) == 0
+    kept = list(folder.glob("store-*.sqlite"))
+    assert len(kept) == 1
+    with sqlite3.connect(kept[0]) as c:
+        assert c.execute("SELECT COUNT(*) FROM runs").fetchone()[0] > 0
+
+
+def test_out_folder_with_other_files_is_refused(tmp_path, capsys):
+    path = write(tmp_path)
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    assert "no store.sqlite" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+# -- malformed study files: one line naming the file and the key, nothing written ---------------
+def _sub(old, new):
+    assert old in SMALL, old
+    return SMALL.replace(old, new, 1)
+
+
+MALFORMED = [
+    ("syntax", SMALL.replace("[study]", "[study"), "invalid TOML"),
+    ("unknown top key", SMALL + "\n[extra]\na = 1\n", "unknown key"),
+    ("unknown study key", _sub('seed = 3', 'seed = 3\nsed = 4'), "study.sed"),
+    ("missing study", SMALL.replace('[study]\nname = "small"\nseed = 3\n', ""), "missing key 'study'"),
+    ("seed type", _sub("seed = 3", 'seed = "three"'), "study.seed"),
+    ("unknown dataset", _sub('plugin = "synthetic"', 'plugin = "synthetc"'), "did you mean 'synthetic'"),
+    ("dataset parameter", _sub("width = 120", "widht = 120"), "did you mean 'width'"),
+    ("unknown pair", _sub('conditions = ["11-11", "11-20"]', 'pairs = ["seed-9"]\nconditions = ["11-11"]'),
+     "no pair 'seed-9'"),
+    ("bad condition", _sub('"11-20"', '"11-30"'), "'11-30' is not a condition"),
+    ("both pipeline and matcher", SMALL + '\n[matcher]\nplugin = "opencv-bm"\n', "exactly one of"),
+    ("unknown pipeline key", _sub("selector = {", "selektor = {"), "did you mean 'selector'"),
+    ("unknown cost", _sub("census = {}", "censsus = {}"), "did you mean 'census'"),
+    ("cost parameter type", _sub("census = {}", 'census = { window_width = "wide" }'), "expected int"),
+    ("unknown executor", _sub('plugin = "serial"', 'plugin = "cluster"'), "unknown executor"),
+    ("unknown experiment key", _sub('name = "surface"', 'name = "surface"\ndesing = 1'), "did you mean 'design'"),
+    ("unknown design", _sub('plugin = "ccd"', 'plugin = "cdd"'), "did you mean 'ccd'"),
+    ("design parameter", _sub('alpha = "face"', 'alpha = "sideways"'), "alpha 'sideways'"),
+    ("path binds nothing", _sub("pipeline.fuser.weight", "pipeline.fuser.wieght"), "did you mean 'weight'"),
+    ("path to an absent stage", _sub("pipeline.fuser.weight", "pipeline.refiners.0.radius"),
+     "the pipeline has no 'refiners' table"),
+    ("path outside the method", _sub("pipeline.fuser.weight", "fuser.weight"), "paths start with 'pipeline'"),
+    ("factor key", _sub("low = 0.2, high = 1.0", "lo = 0.2, high = 1.0"), "factors.weight.lo: unknown key (did you mean 'low'?)"),
+    ("empty factors", _sub('factors.weight = { path = "pipeline.fuser.weight", low = 0.2, high = 1.0 }\n'
+                           'factors.segments = { path = "pipeline.segmenter.n_segments", low = 40, high = 120 }',
+                           "factors = {}"), "expected one or more factors"),
+    ("level out of range", _sub("low = 0.2, high = 1.0", "low = 0.2, high = 1.4"), "above the maximum 1.0"),
+    ("unknown metric", _sub('metric = "bad-pixel"', 'metric = "bad-pixels"'), "did you mean 'bad-pixel'"),
+    ("unknown goal", _sub('goal = "minimize"', 'goal = "minimise"'), "did you mean 'minimize'"),
+    ("unknown analysis", _sub('"rsm",', '"rms",'), "did you mean 'rsm'"),
+    ("analysis parameter", _sub('"rsm",', '{ plugin = "rsm", model = "cubic" },'), "not one of"),
+    ("unknown response in analysis", _sub('{ plugin = "desirability" }', '{ plugin = "desirability", responses = ["eror"] }'),
+     "did you mean 'error'"),
+    ("validation setting", _sub("weight = 0.6, segments = 80", "weight = 0.6, segs = 80"), "missing factor 'segments'"),
+    ("optimum without desirability", _sub('{ plugin = "desirability" },', ""), "needs a desirability"),
+    ("replicates", _sub('responses.error', 'replicates = { seeds = 0 }\nresponses.error'), "replicates.seeds"),
+    ("no experiment", SMALL.split("[[experiment]]")[0], "missing key 'experiment'"),
+]
+
+
+@pytest.mark.parametrize("label,text,expected", MALFORMED, ids=[m[0] for m in MALFORMED])
+def test_malformed_study_is_one_line_and_writes_nothing(tmp_path, capsys, label, text, expected):
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "Traceback" not in err
+    assert str(path) in err and expected in err, err
+    assert not out.exists()
+
+
+def test_out_of_range_design_point_is_refused_with_the_offending_run(tmp_path, capsys):
+    # circumscribed: the axial points of alpha 0.1..0.9 fall at 0.5 -+ 0.566, below 0
+    text = (ROOT / "studies" / "paper-radiometric.toml").read_text().replace(
+        'placement = "inscribed"', 'placement = "circumscribed"')
+    path = write(tmp_path, text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "experiment 'rsm' run" in err and "alpha=-0.0656854" in err and "below the minimum 0.0" in err
+
+
+def test_shipped_studies_load_and_expand(registry):
+    paper = read_study(ROOT / "studies" / "paper-radiometric.toml", registry)
+    runs = all_design_runs(paper, registry)
+    assert len(paper.conditions) == 6 and paper.conditions[0] == "11-10"
+    assert len({r.row for r in runs["taguchi"]}) == 9 and len({r.row for r in runs["rsm"]}) == 13
+    alphas = [r.factors["alpha"] for r in runs["rsm"]]
+    assert min(alphas) == 0.1 and max(alphas) == 0.9          # inscribed: axial at the range ends
+    assert all(isinstance(r.factors["segments"], int) for r in runs["rsm"])
+    # the Taguchi array and the CCD share their centre and axial settings: one run each
+    ids = {r.id for rs in runs.values() for r in rs}
+    assert len(ids) == 6 * (9 + 4)
+    for name in ("robust-design.toml", "middlebury-consensus.toml"):
+        st = read_study(ROOT / "studies" / name, registry)
+        assert st.experiments and all_design_runs(st, registry)
