@@ -127,3 +127,30 @@ def apply_named(pair, name: str, registry=None, seed: int = 0, dataset=None, pai
         views[view] = np.asarray(cond.apply(img, ctx), np.float32)
     return replace(pair, left=views["left"], right=views["right"], name=f"{pair.name}@{name}",
                    _key=None)
+
+
+def apply_table(pair, spec: dict, registry=None, seed: int = 0):
+    """The pair under a condition table ``{name, left = [steps], right = [steps]}``: each view
+    through its condition plugins in order (seeded per view), the other left as it is."""
+    from dataclasses import replace
+
+    from .registry import get_registry
+    reg = registry or get_registry()
+    views = {"left": pair.left, "right": pair.right}
+    for index, (view, gt) in enumerate((("left", pair.gt), ("right", pair.gt_right))):
+        steps = spec.get(view) or []
+        if not steps:
+            continue
+        cond = reg.create("condition", "compose", {"steps": steps}, f"condition {spec['name']!r}.{view}")
+        ctx = ConditionContext(view, gt, np.random.default_rng([seed, index, 101]))
+        views[view] = np.asarray(cond.apply(views[view], ctx), np.float32)
+    return replace(pair, left=views["left"], right=views["right"], name=f"{pair.name}@{spec['name']}",
+                   _key=None)
+
+
+def apply_condition(pair, name: str, spec: dict | None = None, registry=None, seed: int = 0,
+                    dataset=None, pair_id=None):
+    """A named level (``11-20``) or, with ``spec``, a condition table."""
+    if spec is not None:
+        return apply_table(pair, spec, registry, seed)
+    return apply_named(pair, name, registry, seed=seed, dataset=dataset, pair_id=pair_id)

@@ -26,8 +26,6 @@ def test_every_hook_is_called_by_the_registry_and_tested(registry):
     assert sorted(KINDS.values()) == sorted(hooks())
     tests = "\n".join(p.read_text() for p in (ROOT / "tests").glob("test_*.py"))
     for kind, hook in KINDS.items():
-        if hook == "register_executors":
-            continue  # no executor exists until the study runner lands
         names = registry.names(kind)
         assert names, f"{hook}: no plugin registers through it"
         assert any(f'"{n}"' in tests for n in names), f"no test uses a {kind} plugin: {hook} is untested"

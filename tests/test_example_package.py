@@ -53,3 +53,18 @@ def test_example_cost_used_in_a_match(installed, tmp_path):
               "--config", str(tmp_path / "p.toml"), "--json")
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["bad2"] < 30
+
+
+def test_example_used_in_a_study(installed, tmp_path):
+    """The example's cost as a level of a categorical factor and its condition as a
+    condition table of a study."""
+    out = run(installed, "-m", "fusionstereo.cli", "run", str(EXAMPLE / "study.toml"), "--out",
+              str(tmp_path / "out"), "--quiet", "--executor", "serial")
+    assert out.returncode == 0, out.stdout + out.stderr
+    import pandas as pd
+    runs = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv")
+    assert set(runs["condition"]) == {"11-11", "11-20", "shadow"} and (runs["status"] == "ok").all()
+    mean = runs.groupby(["condition", "factor:cost"])["bad2"].mean()
+    # under the shadow band (a gain change over part of the view) log-ZNCC is no worse than ZNCC
+    assert mean["shadow", "log-zncc"] <= mean["shadow", "zncc"] + 1.0
+    assert "shadow" in (tmp_path / "out" / "report.html").read_text()

@@ -41,6 +41,8 @@ def run_identity(study: Study, method: dict, pair: str, condition: str, seed: in
     """(run id, group id): the group holds runs that share segmentation and scores."""
     base = {"dataset": study.dataset, "pair": pair, "condition": condition, "seed": seed,
             "thresholds": study.thresholds}
+    if condition in study.condition_specs:
+        base["condition_spec"] = study.condition_specs[condition]
     rid = _digest({**base, "matcher": method["plugin"], "params": method["params"]})
     if method["plugin"] == "fusion":
         p = method["params"]

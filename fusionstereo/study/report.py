@@ -50,7 +50,7 @@ def runs_table(state) -> pd.DataFrame:
 def _views(state, out: Path, reg) -> dict[str, str]:
     """Per pair, the paper's Figure 3: left view, right view and disparity map per condition."""
     from ..compare import views_figure
-    from ..condition import apply_named
+    from ..condition import apply_condition
     from .worker import decode_map
     study = state.study
     spec = dict(study.dataset)
@@ -68,7 +68,8 @@ def _views(state, out: Path, reg) -> dict[str, str]:
         per = {}
         label = ""
         for cond in study.conditions:
-            pair = apply_named(base, cond, reg, seed=study.seed, dataset=dataset, pair_id=pid)
+            pair = apply_condition(base, cond, study.condition_specs.get(cond), reg, seed=study.seed,
+                                   dataset=dataset, pair_id=pid)
             per[cond] = {"left": pair.left, "right": pair.right, "gt": pair.gt}
             r = chosen.get((pid, cond))
             if r is not None:

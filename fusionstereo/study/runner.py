@@ -88,6 +88,7 @@ def _tasks(study: Study, runs: list[Run], cache: dict, threads: int) -> list[dic
     for r in runs:
         g = groups.setdefault(r.group, {
             "dataset": study.dataset, "pair": r.pair, "condition": r.condition, "seed": r.seed,
+            "condition_spec": study.condition_specs.get(r.condition),
             "thresholds": study.thresholds, "cache": cache, "threads": threads, "runs": []})
         if not any(x["id"] == r.id for x in g["runs"]):
             g["runs"].append({"id": r.id, "plugin": r.method["plugin"], "params": r.method["params"],

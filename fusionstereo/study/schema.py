@@ -88,6 +88,7 @@ class Study:
     dataset: dict                   # plugin + parameters (paths made absolute)
     pairs: list[str]
     conditions: list[str]
+    condition_specs: dict           # name -> condition table, for conditions given as tables
     method: dict                    # {"plugin": matcher name, "params": {...}}
     executor: dict
     experiments: list[Experiment]
@@ -193,7 +194,7 @@ def parse_study(raw: dict, path: Path, text: str, reg) -> Study:
         if p not in known_pairs:
             _fail(path, "data.pairs", f"no pair {p!r}{did_you_mean(str(p), known_pairs)} in dataset "
                   f"{ds_name!r}; pairs: {', '.join(known_pairs)}")
-    conditions = _conditions(data, path)
+    conditions, condition_specs = _conditions(data, path, reg)
 
     if ("pipeline" in raw) == ("matcher" in raw):
         _fail(path, "", "give exactly one of [pipeline] (the fusion pipeline) or [matcher]")
@@ -233,11 +234,26 @@ def parse_study(raw: dict, path: Path, text: str, reg) -> Study:
         _table(raw["report"], path, "report", REPORT_KEYS)
     return Study(path=path, text=text, name=name, seed=seed, description=description,
                  dataset={"plugin": ds_name, **ds_params}, pairs=list(pairs), conditions=conditions,
+                 condition_specs=condition_specs,
                  method=method, executor={"plugin": ex_name, **ex_params},
                  experiments=experiments, raw=raw)
 
 
-def _conditions(data, path) -> list[str]:
+def _condition_table(t, path, where, reg) -> dict:
+    _table(t, path, where, ("name", "left", "right"), required=("name",))
+    name = t["name"]
+    if not isinstance(name, str) or not name or "@" in name:
+        _fail(path, f"{where}.name", f"expected a name (no '@'), got {name!r}")
+    for view in ("left", "right"):
+        steps = t.get(view, [])
+        if not isinstance(steps, list):
+            _fail(path, f"{where}.{view}", "expected a list of condition tables [{ plugin = ..., ... }]")
+        for k, step in enumerate(steps):
+            _plugin_table(step, path, f"{where}.{view}[{k}]", reg, "condition")
+    return {"name": name, "left": t.get("left", []), "right": t.get("right", [])}
+
+
+def _conditions(data, path, reg) -> tuple[list[str], dict]:
     from ..condition import SETS, parse_name
     spec = data.get("conditions", ["11-11"])
     ref = data.get("reference", {"exposure": 1, "illumination": 1})
@@ -251,9 +267,15 @@ def _conditions(data, path) -> list[str]:
         ref_levels = f"{e}{i}"
     names = SETS.get(spec, [spec]) if isinstance(spec, str) else spec
     if not isinstance(names, list) or not names:
-        _fail(path, "data.conditions", f"expected a set ({', '.join(SETS)}) or a list of names like '11-20'")
-    out = []
-    for n in names:
+        _fail(path, "data.conditions", f"expected a set ({', '.join(SETS)}) or a list of names like "
+              "'11-20' and condition tables { name = ..., right = [{ plugin = ... }] }")
+    out, specs = [], {}
+    for k, n in enumerate(names):
+        if isinstance(n, dict):
+            spec = _condition_table(n, path, f"data.conditions[{k}]", reg)
+            out.append(spec["name"])
+            specs[spec["name"]] = spec
+            continue
         n = str(n)
         full = f"{ref_levels}-{n}" if len(n) == 2 else n
         try:
@@ -266,7 +288,7 @@ def _conditions(data, path) -> list[str]:
         out.append(full)
     if len(set(out)) != len(out):
         _fail(path, "data.conditions", "a condition is listed twice")
-    return out
+    return out, specs
 
 
 def _check_method(method, path, reg, where=None):

@@ -28,15 +28,16 @@ def _cache(spec):
 
 
 def _pair(task, reg):
-    from ..condition import apply_named
+    from ..condition import apply_condition
     from .schema import canonical
-    key = canonical([task["dataset"], task["pair"], task["condition"], task["seed"]])
+    key = canonical([task["dataset"], task["pair"], task["condition"], task.get("condition_spec"),
+                     task["seed"]])
     if key not in _pairs:
         spec = dict(task["dataset"])
         dataset = reg.create("dataset", spec.pop("plugin"), spec, "data.dataset")
         base = dataset.load(task["pair"])
-        _pairs[key] = apply_named(base, task["condition"], reg, seed=task["seed"], dataset=dataset,
-                                  pair_id=task["pair"])
+        _pairs[key] = apply_condition(base, task["condition"], task.get("condition_spec"), reg,
+                                      seed=task["seed"], dataset=dataset, pair_id=task["pair"])
         while len(_pairs) > 4:
             _pairs.popitem(last=False)
     return _pairs[key]

@@ -1,0 +1,76 @@
+"""The paper's study end to end: every run, analysis and the report, from an empty folder.
+
+    python benchmarks/bench_study.py [--workers N]    # exit 1 if the 120 s target is missed
+
+Measured in this run: the study with the stage cache on (the default) and off, each in a new
+process from an empty output folder, so the import of the stack, the pool start, every
+match, the analyses and the report are all in the wall time; and one paper-pipeline match
+in-process (warm), the baseline a per-run cost is compared with.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+STUDY = ROOT / "studies" / "paper-radiometric.toml"
+TARGET, GOAL = 120.0, 60.0
+
+
+def run(out: Path, *extra) -> tuple[float, dict]:
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "run", str(STUDY), "--out", str(out),
+                           "--json", *extra], capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        sys.exit(f"study failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
+    return wall, json.loads(proc.stdout)
+
+
+def one_match() -> float:
+    from fusionstereo.cache import StageCache
+    from fusionstereo.condition import apply_named
+    from fusionstereo.pipeline import Pipeline
+    from fusionstereo.registry import get_registry
+    from fusionstereo.study import read_study
+    reg = get_registry()
+    study = read_study(STUDY, reg)
+    params = {k: v for k, v in study.method["params"].items() if v is not None}
+    base = reg.create("dataset", "motorcycle").load("motorcycle")
+    pair = apply_named(base, "11-20", reg)
+    Pipeline(params, reg, StageCache(enabled=False)).run(pair)        # warm-up: numba, tables
+    t = time.perf_counter()
+    Pipeline(params, reg, StageCache(enabled=False)).run(pair)
+    return time.perf_counter() - t
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int)
+    args = ap.parse_args()
+    extra = ["--workers", str(args.workers)] if args.workers else []
+    single = one_match()
+    with tempfile.TemporaryDirectory() as tmp:
+        on, s_on = run(Path(tmp) / "on", *extra)
+        off, s_off = run(Path(tmp) / "off", "--no-cache", *extra)
+    runs = s_on["runs"]
+    print(f"paper-radiometric.toml: {runs} distinct runs ({s_on['reused']} design rows shared), "
+          f"{len(s_on['optimum'])} optimum")
+    print(f"one paper-pipeline match, warm, no cache   {single:7.2f} s   (baseline)")
+    print(f"study, stage cache on                      {on:7.1f} s   target {TARGET:.0f} s, goal {GOAL:.0f} s"
+          f"   ({on / TARGET:.2f} x target, {on / runs / single:.2f} x baseline per run)")
+    print(f"study, stage cache off                     {off:7.1f} s   ({off / runs / single:.2f} x baseline per run)")
+    print(f"speed-up of the cache                      {off / on:7.2f} x")
+    for name, opt in s_on["optimum"].items():
+        print(f"optimum {name}: " + ", ".join(f"{k} = {v:.4g}" for k, v in opt["settings"].items())
+              + f"  D = {opt['D']:.3f}   (paper: alpha 0.68, segments 636)")
+    return 0 if on <= TARGET else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
