@@ -83,12 +83,13 @@ class Felzenszwalb(Segmenter):
 class Quickshift(Segmenter):
     """Quickshift mode seeking (Vedaldi & Soatto 2008, scikit-image) in CIELAB + position.
 
-    The kernel size follows from the count (regions of about H W / n_segments pixels); the
-    count reached is reported, not enforced.
+    The kernel size starts from the count (regions of about H W / n_segments pixels) and is
+    corrected up to three times (the count falls roughly as the kernel's area grows), keeping
+    the closest result; the count usually lands within 20% of ``n_segments``.
     """
 
     name = "quickshift"
-    summary = "quickshift mode seeking (scikit-image); kernel size from n_segments"
+    summary = "quickshift mode seeking (scikit-image), kernel fitted to n_segments; slow on large images"
     parameters = {
         "n_segments": N_SEGMENTS,
         "ratio": Param(float, 0.5, "colour vs space weight in [0, 1]", min=0.0, max=1.0),
@@ -97,9 +98,20 @@ class Quickshift(Segmenter):
     def labels(self, image):
         H, W = image.shape[:2]
         side = np.sqrt(H * W / self.n_segments)
-        kernel = float(np.clip(side / 3.0, 1.0, 20.0))
-        return sks.quickshift(_rgb(image).astype(np.float64), ratio=self.ratio,
-                              kernel_size=kernel, max_dist=2.5 * kernel, channel_axis=-1)
+        kernel = float(np.clip(side / 3.0, 0.5, 30.0))
+        rgb = _rgb(image).astype(np.float64)
+        best = None
+        for _ in range(4):
+            labels = sks.quickshift(rgb, ratio=self.ratio, kernel_size=kernel,
+                                    max_dist=2.5 * kernel, channel_axis=-1)
+            n = int(labels.max()) + 1
+            miss = abs(np.log(n / self.n_segments))
+            if best is None or miss < best[1]:
+                best = (labels, miss)
+            if miss <= np.log(1.2):
+                break
+            kernel = float(np.clip(kernel * np.sqrt(n / self.n_segments), 0.5, 30.0))
+        return best[0]
 
 
 class Grid(Segmenter):

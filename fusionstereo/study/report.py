@@ -101,6 +101,7 @@ def write_report(state, out: Path, reg, summary) -> Path:
              "<h2>Study</h2>", _plugin_set(study, reg),
              f"<p>{summary.runs} distinct runs: {summary.computed} computed now, {summary.reused} "
              f"taken from the store or shared between design rows, <b>{summary.failed} failed</b>.</p>"]
+    parts.append(_summary_html(state, tables_dir, payload))
     try:
         views = _views(state, out, reg)
         parts.append("<h2>Views and disparity maps per condition</h2>")
@@ -136,6 +137,53 @@ def write_report(state, out: Path, reg, summary) -> Path:
     with atomic_path(path) as tmp:
         Path(tmp).write_text(doc)
     return path
+
+
+def _summary_html(state, tables_dir, payload) -> str:
+    """One screen of what the study found: optima, fits per condition, validation."""
+    taguchi, fits, optima, valid = [], [], [], []
+    for exp in state.study.experiments:
+        for o in state.outcomes.get(exp.name, []):
+            if o.result is None:
+                continue
+            summ = o.result.summary
+            if o.analysis == "taguchi-sn":
+                opt = summ["optimum"]
+                taguchi.append({"experiment": exp.name, "scope": o.key, **opt["levels"],
+                                "predicted S/N (dB)": opt["predicted_sn"],
+                                "predicted mean": opt["predicted_mean"]})
+            elif o.analysis == "rsm":
+                for resp, r in summ.items():
+                    st = r.get("stationary") or {}
+                    fits.append({"experiment": exp.name, "scope": o.key, "response": resp,
+                                 **{k: r["fit"].get(k) for k in ("R2", "R2_adj", "R2_pred", "S")},
+                                 "stationary point": st.get("kind"), "inside region": st.get("inside_region"),
+                                 **{f"at {k}": v for k, v in (st.get("natural") or {}).items()}})
+            elif o.analysis == "desirability":
+                optima.append({"experiment": exp.name, "scope": o.key, **summ["optimum"], "D": summ["D"],
+                               **{f"d {k}": v for k, v in summ["d"].items()}})
+        for o in state.validation_outcomes.get(exp.name, []):
+            if o.result is not None:
+                for name, t in o.result.tables.items():
+                    t = t.copy()
+                    t.insert(0, "condition", o.key)
+                    t.insert(0, "experiment", exp.name)
+                    valid.append(t)
+    parts = ["<h2>Summary</h2>"]
+    for title, rows, fname in (("Optimum (desirability)", optima, "summary_optimum"),
+                               ("Taguchi optimum levels", taguchi, "summary_taguchi"),
+                               ("Response-surface fits", fits, "summary_rsm")):
+        if rows:
+            df = pd.DataFrame(rows)
+            _write_csv(df, tables_dir / f"{fname}.csv")
+            payload.setdefault("summary_tables", {})[fname] = _clean(df.to_dict(orient="records"))
+            parts.append(f"<h3>{title}</h3>" + _table(df))
+    if valid:
+        df = pd.concat(valid, ignore_index=True)
+        _write_csv(df, tables_dir / "summary_validation.csv")
+        payload.setdefault("summary_tables", {})["summary_validation"] = _clean(df.to_dict(orient="records"))
+        parts.append("<h3>Validation: predicted against observed</h3>" + _table(df))
+    return "".join(parts)
 
 
 def _plugin_set(study, reg) -> str:
