@@ -62,7 +62,9 @@ class TaguchiSN(Analysis):
 
     name = "taguchi-sn"
     summary = "S/N ratios, response tables with Delta/Rank, optimum levels, ANOVA with % contribution"
-    parameters = {"kind": SN_KIND}
+    parameters = {"kind": SN_KIND,
+                  "terms": Param(list, None, "factors in the predicted response at the optimum "
+                                 "(default: all)", nullable=True)}
 
     def run(self, data, factors, responses, out=None, **context):
         names = [f.name for f in factors]
@@ -73,7 +75,7 @@ class TaguchiSN(Analysis):
         res.tables["response_means"] = sn.response_table(runs, names, "mean")
         res.tables["anova_sn"] = sn.taguchi_anova(runs, names, "sn")
         res.tables["anova_means"] = sn.taguchi_anova(runs, names, "mean")
-        res.summary = {"kind": self.kind, "optimum": sn.optimum(runs, names),
+        res.summary = {"kind": self.kind, "optimum": sn.optimum(runs, names, self.terms),
                        "runs": len(runs)}
         return res
 

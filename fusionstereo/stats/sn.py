@@ -77,17 +77,24 @@ def level_values(runs: pd.DataFrame, factor: str) -> list:
     return sorted(runs[factor].unique())
 
 
-def optimum(runs: pd.DataFrame, factors: list[str]) -> dict:
+def optimum(runs: pd.DataFrame, factors: list[str], terms: list[str] | None = None) -> dict:
     """Levels of best S/N (the S/N is always larger-is-better) and the additive model's
-    predictions of S/N and mean there."""
+    predictions of S/N and mean there, over ``terms`` (default every factor; name only the
+    significant ones, as Minitab's "predict results" does, to leave the others at the mean)."""
+    terms = list(factors) if terms is None else list(terms)
+    for t in terms:
+        if t not in factors:
+            raise InputError(f"taguchi-sn: prediction term {t!r} is not a factor ({', '.join(factors)})")
     best, sn_pred, mean_pred = {}, runs["sn"].mean(), runs["mean"].mean()
     for f in factors:
         means = runs.groupby(f)["sn"].mean()
         lvl = means.idxmax()
         best[f] = lvl.item() if hasattr(lvl, "item") else lvl
-        sn_pred += means.max() - runs["sn"].mean()
-        mean_pred += runs.groupby(f)["mean"].mean()[lvl] - runs["mean"].mean()
-    return {"levels": best, "predicted_sn": float(sn_pred), "predicted_mean": float(mean_pred)}
+        if f in terms:
+            sn_pred += means.max() - runs["sn"].mean()
+            mean_pred += runs.groupby(f)["mean"].mean()[lvl] - runs["mean"].mean()
+    return {"levels": best, "predicted_sn": float(sn_pred), "predicted_mean": float(mean_pred),
+            "terms": terms}
 
 
 def taguchi_anova(runs: pd.DataFrame, factors: list[str], column: str = "sn") -> pd.DataFrame:
