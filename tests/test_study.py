@@ -400,3 +400,16 @@ def test_shipped_studies_load_and_expand(registry):
     for name in ("robust-design.toml", "middlebury-consensus.toml"):
         st = read_study(ROOT / "studies" / name, registry)
         assert st.experiments and all_design_runs(st, registry)
+
+
+def test_dask_scheduler_by_address(finished, tmp_path):
+    """The study file names a running scheduler; its workers compute the runs."""
+    from distributed import LocalCluster
+    _, out, _ = finished
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        text = SMALL.replace('plugin = "serial"', f'plugin = "dask"\naddress = "{cluster.scheduler_address}"')
+        s = run_study(write(tmp_path, text), tmp_path / "out", quiet=True)
+        assert s.failed == 0 and s.computed == s.runs
+    a = pd.read_csv(out / "tables" / "runs.csv").set_index("run_id").sort_index()
+    b = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv").set_index("run_id").sort_index()
+    pd.testing.assert_series_equal(a["bad1"], b["bad1"])
