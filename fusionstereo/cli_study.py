@@ -18,6 +18,10 @@ def _print_summary(s, stream=None) -> None:
               file=stream)
     if len(s.failures) > 5:
         print(f"... and {len(s.failures) - 5} more failures (see the report)", file=stream)
+    for a in s.analysis_errors[:5]:
+        print(f"analysis failed: {a['experiment']} {a['analysis']} ({a['scope']}): {a['error']}", file=stream)
+    if len(s.analysis_errors) > 5:
+        print(f"... and {len(s.analysis_errors) - 5} more analysis failures (see the report)", file=stream)
     if s.report:
         print(f"report: {s.report}", file=stream)
 
@@ -29,17 +33,18 @@ def cmd_run(args) -> int:
     if args.json:
         print(json.dumps({"runs": s.runs, "computed": s.computed, "reused": s.reused,
                           "failed": s.failed, "seconds": s.seconds, "optimum": s.optimum,
-                          "report": str(s.report), "failures": s.failures}, default=str))
-    elif not args.quiet or s.failed:
+                          "report": str(s.report), "failures": s.failures,
+                          "analysis_errors": s.analysis_errors}, default=str))
+    elif not args.quiet or s.failed or s.analysis_errors:
         _print_summary(s)
-    return 1 if s.failed else 0
+    return 1 if s.failed or s.analysis_errors else 0
 
 
 def cmd_report(args) -> int:
     from .study import report_only
     s = report_only(args.folder)
-    print(f"report: {s.report}")
-    return 0
+    _print_summary(s)
+    return 1 if s.failed or s.analysis_errors else 0
 
 
 def add_parser(sub) -> None:

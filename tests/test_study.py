@@ -413,3 +413,19 @@ def test_dask_scheduler_by_address(finished, tmp_path):
     a = pd.read_csv(out / "tables" / "runs.csv").set_index("run_id").sort_index()
     b = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv").set_index("run_id").sort_index()
     pd.testing.assert_series_equal(a["bad1"], b["bad1"])
+
+
+def test_an_analysis_that_cannot_run_is_reported_and_the_exit_code_says_so(tmp_path, capsys):
+    # 4 runs cannot fit the 6 terms of a quadratic surface; the runs themselves are fine
+    text = SMALL.replace('design = { plugin = "ccd", alpha = "face", center = 3 }',
+                         'design = { plugin = "full-factorial", levels = 2 }')
+    text = text.replace('{ plugin = "desirability" },', "").replace(
+        '{ plugin = "validation", at = ["optimum", { weight = 0.6, segments = 80, label = "middle" }] },', "")
+    text = text.replace('["11-11", "11-20"]', '["11-11"]')
+    path = write(tmp_path, text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 1
+    out = capsys.readouterr().out
+    assert "analysis failed: surface rsm (11-11)" in out and "terms" in out
+    res = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert res["failures"] == [] and res["analysis_errors"][0]["analysis"] == "rsm"
+    assert "Analyses that failed" in (tmp_path / "out" / "report.html").read_text()

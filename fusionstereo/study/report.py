@@ -93,7 +93,8 @@ def write_report(state, out: Path, reg, summary) -> Path:
                "summary": {"runs": summary.runs, "computed": summary.computed,
                            "reused": summary.reused, "failed": summary.failed,
                            "optimum": summary.optimum},
-               "experiments": {}, "failures": summary.failures}
+               "experiments": {}, "failures": summary.failures,
+               "analysis_errors": summary.analysis_errors}
     runs = runs_table(state)
     _write_csv(runs, tables_dir / "runs.csv")
     parts = [f"<h1>{html.escape(study.name)}</h1>",
@@ -125,7 +126,9 @@ def write_report(state, out: Path, reg, summary) -> Path:
         for o in state.outcomes.get(exp.name, []) + state.validation_outcomes.get(exp.name, []):
             parts.append(_outcome_html(o, tables_dir, ej))
     fails = pd.DataFrame(summary.failures)
-    parts.append("<h2>Failures</h2>" + (_table(fails) if not fails.empty else "<p>none</p>"))
+    parts.append("<h2>Failures</h2>" + (_table(fails) if not fails.empty else "<p>no run failed</p>"))
+    if summary.analysis_errors:
+        parts.append("<h3>Analyses that failed</h3>" + _table(pd.DataFrame(summary.analysis_errors)))
     parts.append("<h2>Timings</h2>" + _timings(state, runs, tables_dir, payload))
     with atomic_path(out / "results.json") as tmp:
         Path(tmp).write_text(json.dumps(_clean(payload), indent=1, default=str))

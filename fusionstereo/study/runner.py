@@ -34,6 +34,7 @@ class Summary:
     optimum: dict = field(default_factory=dict)
     report: Path | None = None
     failures: list = field(default_factory=list)
+    analysis_errors: list = field(default_factory=list)
 
 
 @dataclass
@@ -316,6 +317,11 @@ def _summary(state: StudyState, out: Path, before: set, t0) -> Summary:
     s.failures += [{"run": rid, "experiment": by_id[rid].experiment, "condition": by_id[rid].condition,
                     "pair": by_id[rid].pair, "factors": by_id[rid].factors, "error": "not run"}
                    for rid in sorted(missing)]
+    for exp in state.study.experiments:
+        for o in state.outcomes.get(exp.name, []) + state.validation_outcomes.get(exp.name, []):
+            if o.error:
+                s.analysis_errors.append({"experiment": exp.name, "analysis": o.analysis,
+                                          "scope": o.key, "error": o.error})
     for exp, outcomes in state.outcomes.items():
         for o in outcomes:
             if o.analysis == "desirability" and o.result is not None:
