@@ -75,3 +75,25 @@ def test_desirability_optimum_of_myers_and_montgomery():
     # without the screening step the multi-start finds the same optimum
     x2, D2, _, _ = DS.optimise(predict, GOALS, [(-1.682, 1.682)] * 3, seed=0)
     assert D2 == pytest.approx(D, abs=1e-4)
+
+
+def test_analyze_command_reproduces_the_published_desirability_optimum(tmp_path, capsys):
+    """The worksheet route: a quadratic fit of the published models on the example's CCD,
+    then the optimum over the design's cube (|x| <= 1.682), from the command line."""
+    import json
+
+    from fusionstereo.cli import main
+    code = main(["analyze", str(DATA / "myers_montgomery_fitted.csv"), "--analysis", "desirability",
+                 "--factors", "time,temperature,catalyst",
+                 "--ranges", "time=-1:1,temperature=-1:1,catalyst=-1:1",
+                 "--set", 'goals={conversion={goal="maximize",lower=80,upper=97},'
+                          'activity={goal="target",lower=55,target=57.5,upper=60}}',
+                 "--out", str(tmp_path), "--json"])
+    assert code == 0
+    res = json.loads(capsys.readouterr().out)
+    s = res["summary"]
+    assert s["D"] == pytest.approx(0.9425094, abs=1e-5)
+    assert [s["optimum"][k] for k in ("time", "temperature", "catalyst")] == \
+        pytest.approx([-0.5117132, 1.682, -0.5863863], abs=2e-3)
+    assert s["predicted"]["conversion"] == pytest.approx(95.1, abs=0.01)
+    assert (tmp_path / "desirability.png").is_file() and (tmp_path / "desirability_profiles.png").is_file()
