@@ -429,3 +429,11 @@ def test_an_analysis_that_cannot_run_is_reported_and_the_exit_code_says_so(tmp_p
     res = json.loads((tmp_path / "out" / "results.json").read_text())
     assert res["failures"] == [] and res["analysis_errors"][0]["analysis"] == "rsm"
     assert "Analyses that failed" in (tmp_path / "out" / "report.html").read_text()
+
+
+def test_missing_study_file_and_a_folder_that_is_no_study(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "out")]) == 2
+    assert "nope.toml: no such study file" in capsys.readouterr().err
+    assert main(["report", str(tmp_path)]) == 2
+    assert "no store.sqlite" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
