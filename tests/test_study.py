@@ -437,3 +437,41 @@ def test_missing_study_file_and_a_folder_that_is_no_study(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "no store.sqlite" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_segmenter_as_a_categorical_factor_is_checked_per_level(tmp_path, registry):
+    text = SMALL.replace('design = { plugin = "ccd", alpha = "face", center = 3 }',
+                         'design = { plugin = "full-factorial" }')
+    text = text.replace('factors.segments = { path = "pipeline.segmenter.n_segments", low = 40, high = 120 }',
+                        'factors.segmenter = { path = "pipeline.segmenter.plugin", levels = ["grid", "slic"] }')
+    text = text.replace('factors.weight = { path = "pipeline.fuser.weight", low = 0.2, high = 1.0 }',
+                        'factors.weight = { path = "pipeline.fuser.weight", levels = [0.2, 1.0] }')
+    text = text.split("analyses = [")[0] + 'analyses = ["main-effects"]\n'
+    study = read_study(write(tmp_path, text), registry)
+    runs = all_design_runs(study, registry)["surface"]
+    assert {r.method["params"]["segmenter"]["plugin"] for r in runs} == {"grid", "slic"}
+    # a parameter that one level lacks is refused at load time, naming the run
+    bad = text.replace('segmenter = { plugin = "grid", n_segments = 60 }',
+                       'segmenter = { plugin = "grid", n_segments = 60, compactness = 5.0 }')
+    with pytest.raises(Exception, match="compactness"):
+        all_design_runs(read_study(write(tmp_path, bad, "bad.toml"), registry), registry)
+
+
+def test_seed_replicates_under_a_noisy_condition_give_pure_error(tmp_path):
+    text = SMALL.replace('conditions = ["11-11", "11-20"]',
+                         'conditions = [{ name = "noisy", right = [{ plugin = "noise", sigma = 12.0 }] }]')
+    text = text.replace("seeds = [0, 1]", "seeds = [0]")
+    # small pixel windows: the noise moves individual pixels
+    text = text.replace('support = { mode = "segments" }', 'support = { mode = "pixels", radius = 1, bounded = false }')
+    text = text.replace('responses.error', 'replicates = { seeds = 2 }\nresponses.error')
+    text = text.split("analyses = [")[0] + 'analyses = ["rsm"]\n'
+    s = run_study(write(tmp_path, text), tmp_path / "out", quiet=True)
+    assert s.failed == 0
+    runs = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv")
+    assert set(runs["seed"]) == {3, 4}
+    by_seed = runs[runs["row"] == 1].set_index("seed")["bad1"]
+    assert by_seed[3] != by_seed[4]                 # the noise differs between replicates
+    res = json.loads((tmp_path / "out" / "results.json").read_text())
+    anova = pd.DataFrame(res["experiments"]["surface"]["analyses"][0]["tables"]["anova"])
+    pe = anova[anova["Source"].str.strip() == "Pure Error"].iloc[0]
+    assert pe["DF"] == 11 + 2 and pe["Adj SS"] > 0   # 11 rows x 2 seeds, 3 centre rows
