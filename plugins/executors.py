@@ -90,7 +90,7 @@ class Dask(Executor):
             client = Client(self.address)
         else:
             cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=":0")
             client = Client(cluster)
         try:
             futures = [client.submit(fn, t, pure=False) for t in tasks]

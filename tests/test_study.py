@@ -406,7 +406,7 @@ def test_dask_scheduler_by_address(finished, tmp_path):
     """The study file names a running scheduler; its workers compute the runs."""
     from distributed import LocalCluster
     _, out, _ = finished
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         text = SMALL.replace('plugin = "serial"', f'plugin = "dask"\naddress = "{cluster.scheduler_address}"')
         s = run_study(write(tmp_path, text), tmp_path / "out", quiet=True)
         assert s.failed == 0 and s.computed == s.runs
