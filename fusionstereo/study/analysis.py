@@ -27,6 +27,7 @@ class Outcome:
     result: object = None          # AnalysisResult
     error: str | None = None
     notes: list = field(default_factory=list)
+    responses: list = field(default_factory=list)
 
 
 def long_frame(exp: Experiment, runs, results) -> pd.DataFrame:
@@ -89,7 +90,7 @@ def _goals(table, cols, specs) -> dict:
 
 def run_analysis(spec: AnalysisSpec, exp: Experiment, key, table, cols, specs, out: Path, reg,
                  seed: int, extra=None) -> Outcome:
-    outcome = Outcome(exp.name, spec.plugin, spec.scope, key)
+    outcome = Outcome(exp.name, spec.plugin, spec.scope, key, responses=list(spec.responses))
     params = dict(spec.params)
     try:
         table = _clean(table, cols, outcome)

@@ -152,7 +152,8 @@ def _summary_html(state, tables_dir, payload) -> str:
             summ = o.result.summary
             if o.analysis == "taguchi-sn":
                 opt = summ["optimum"]
-                taguchi.append({"experiment": exp.name, "scope": o.key, **opt["levels"],
+                taguchi.append({"experiment": exp.name, "scope": o.key,
+                                "response": ", ".join(o.responses), **opt["levels"],
                                 "predicted S/N (dB)": opt["predicted_sn"],
                                 "predicted mean": opt["predicted_mean"]})
             elif o.analysis == "rsm":
