@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..errors import FusionStereoError
-from .schema import AnalysisSpec, Experiment, Study
+from .schema import AnalysisSpec, Experiment
 
 
 @dataclass

@@ -57,15 +57,11 @@ class _Checker:
     def __init__(self, study, reg):
         self.study, self.reg, self.seen = study, reg, {}
 
-    def __call__(self, params, where):
+    def __call__(self, params, run):
         from .schema import _check_method
         key = canonical(params)
         if key not in self.seen:
-            method = dict(self.study.method, params=params)
-            try:
-                _check_method(method, self.study.path, self.reg, where=self.study.method["section"])
-            except StudyError as exc:
-                raise StudyError(f"{self.study.path}: {where}: {str(exc).split(': ', 1)[1]}") from None
+            _check_method(dict(self.study.method, params=params), self.study.path, self.reg, run)
             self.seen[key] = True
 
 

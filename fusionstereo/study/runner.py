@@ -16,9 +16,10 @@ from pathlib import Path
 from ..errors import FusionStereoError
 from .analysis import (Outcome, long_frame, optimum_of, run_analysis, scoped_tables,
                        validation_points)
+from .executor import cores
 from .expand import Run, all_design_runs, validation_runs
 from .progress import Progress
-from .schema import Study, StudyError, parse_study, read_study
+from .schema import Study, parse_study, read_study
 from .store import NAME as STORE_NAME
 from .store import Store
 
@@ -85,20 +86,20 @@ def _open_store(study: Study, out: Path, design_ids: set[str], force: bool) -> S
 
 
 def _tasks(study: Study, runs: list[Run], cache: dict, threads: int) -> list[dict]:
+    """One task per group; a run asked for by several design rows appears once."""
     groups: dict[str, dict] = {}
     for r in runs:
         g = groups.setdefault(r.group, {
             "dataset": study.dataset, "pair": r.pair, "condition": r.condition, "seed": r.seed,
             "condition_spec": study.condition_specs.get(r.condition),
-            "thresholds": study.thresholds, "cache": cache, "threads": threads, "runs": []})
-        if not any(x["id"] == r.id for x in g["runs"]):
-            g["runs"].append({"id": r.id, "plugin": r.method["plugin"], "params": r.method["params"],
-                              "keep_map": r.keep_map})
-        else:
-            for x in g["runs"]:
-                if x["id"] == r.id:
-                    x["keep_map"] = x["keep_map"] or r.keep_map
-    return sorted(groups.values(), key=lambda t: (t["condition"], t["pair"], t["seed"]))
+            "thresholds": study.thresholds, "cache": cache, "threads": threads, "runs": {}})
+        run = g["runs"].setdefault(r.id, {"id": r.id, "plugin": r.method["plugin"],
+                                          "params": r.method["params"], "keep_map": False})
+        run["keep_map"] = run["keep_map"] or r.keep_map
+    tasks = sorted(groups.values(), key=lambda t: (t["condition"], t["pair"], t["seed"]))
+    for t in tasks:
+        t["runs"] = list(t["runs"].values())
+    return tasks
 
 
 def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Path, cache_on: bool,
@@ -110,7 +111,7 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     if not pending:
         return
     cache = {"enabled": cache_on, "folder": str(out / "cache") if cache_on else None}
-    threads = max(1, _cores() // max(1, executor.n_workers))
+    threads = max(1, cores() // max(1, executor.n_workers))
     tasks = _tasks(state.study, pending, cache, threads)
     maps = out / "maps"
     maps.mkdir(parents=True, exist_ok=True)
@@ -137,11 +138,6 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
             bar.update(len(result), failed, f"{task['condition']} {task['pair']}")
     finally:
         bar.close()
-
-
-def _cores():
-    from .executor import cores
-    return cores()
 
 
 def analyse(state: StudyState, store: Store, out: Path, reg) -> None:
@@ -291,8 +287,6 @@ def report_only(out, reg=None) -> Summary:
         summary = _summary(state, out, store.done_ids(), t0)
         from .report import write_report
         summary.report = write_report(state, out, reg, summary)
-    except StudyError:
-        raise
     finally:
         store.close()
     summary.seconds = time.perf_counter() - t0

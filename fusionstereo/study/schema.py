@@ -8,7 +8,6 @@ parameters. See docs/study-files.md for the reference.
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,10 +15,11 @@ from pathlib import Path
 from ..errors import FusionStereoError
 from ..params import did_you_mean
 from ..pipeline import KEYS as PIPELINE_KEYS
+from ..pipeline import _split
 from ..stats.factors import Factor, make_factor
 from .binding import Binding, bind_path
 
-TOP = ("study", "data", "pipeline", "matcher", "executor", "experiment", "report")
+TOP = ("study", "data", "pipeline", "matcher", "executor", "experiment")
 STUDY_KEYS = ("name", "seed", "description")
 DATA_KEYS = ("dataset", "pairs", "reference", "conditions")
 EXPERIMENT_KEYS = ("name", "design", "factors", "responses", "replicates", "analyses")
@@ -29,7 +29,6 @@ METRICS = ("bad-pixel", "avgerr", "rms", "density", "seconds")
 GOALS = ("minimize", "maximize", "target")
 SCOPES = ("per-condition", "across-conditions", "pooled")
 ANALYSIS_RUNNER_KEYS = ("plugin", "scope", "responses", "at")
-REPORT_KEYS = ("figure_method_label",)
 
 
 class StudyError(FusionStereoError):
@@ -101,9 +100,6 @@ class Study:
             ts |= {r.threshold for r in e.responses.values() if r.metric == "bad-pixel"}
         return sorted(ts)
 
-    def fingerprint(self) -> str:
-        return hashlib.sha1(self.text.encode()).hexdigest()[:16]
-
 
 def _fail(path, where, msg):
     raise StudyError(f"{path}: {where}: {msg}" if where else f"{path}: {msg}")
@@ -124,13 +120,11 @@ def _table(value, path, where, keys=None, required=()):
 
 
 def _plugin_table(value, path, where, registry, kind):
-    if isinstance(value, str):
-        value = {"plugin": value}
-    _table(value, path, where)
-    params = dict(value)
-    name = params.pop("plugin", None)
-    if not isinstance(name, str):
+    if not isinstance(value, (str, dict)):
+        _fail(path, where, f"expected a table, got {type(value).__name__} {value!r}")
+    if isinstance(value, dict) and not isinstance(value.get("plugin"), str):
         _fail(path, where, f"expected 'plugin' (a {kind} name); known: {', '.join(registry.names(kind))}")
+    name, params = _split(value, where)
     try:
         obj = registry.create(kind, name, params, where)
     except FusionStereoError as exc:
@@ -230,8 +224,6 @@ def parse_study(raw: dict, path: Path, text: str, reg) -> Study:
             _fail(path, f"experiment[{i}].name", f"{exp.name!r} is used twice")
         seen.add(exp.name)
         experiments.append(exp)
-    if "report" in raw:
-        _table(raw["report"], path, "report", REPORT_KEYS)
     return Study(path=path, text=text, name=name, seed=seed, description=description,
                  dataset={"plugin": ds_name, **ds_params}, pairs=list(pairs), conditions=conditions,
                  condition_specs=condition_specs,
@@ -291,16 +283,16 @@ def _conditions(data, path, reg) -> tuple[list[str], dict]:
     return out, specs
 
 
-def _check_method(method, path, reg, where=None):
-    """Instantiate the matcher (and, for the fusion pipeline, every stage) to validate it."""
-    params = method["params"]
-    where = where or method["section"]
+def _check_method(method, path, reg, run: str = ""):
+    """Instantiate the matcher (and, for the fusion pipeline, every stage) to validate it;
+    ``run`` names the design run whose bound values are checked."""
+    where = method["section"]
     try:
-        m = reg.create("matcher", method["plugin"], params, where)
+        m = reg.create("matcher", method["plugin"], method["params"], where)
         if hasattr(m, "pipeline"):
             m.pipeline(registry=reg, where=where)
     except FusionStereoError as exc:
-        raise StudyError(f"{path}: {exc}") from None
+        raise StudyError(f"{path}: {run + ': ' if run else ''}{exc}") from None
     return m
 
 
