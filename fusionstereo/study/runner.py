@@ -245,15 +245,10 @@ def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
     out.mkdir(parents=True, exist_ok=True)
     store = _open_store(study, out, design_ids, force)
     try:
-        before = store.done_ids()
         design = [r for runs in state.design.values() for r in runs]
         execute(state, design, store, ex, out, cache, quiet, "runs      ")
-        analyse(state, store, out, reg)
-        vruns = plan_validation(state, reg)
-        execute(state, vruns, store, ex, out, cache, quiet, "validation")
-        state.results = store.results()
-        analyse_validation(state, out, reg)
-        summary = _summary(state, out, before, t0)
+        summary = _analyse_all(state, store, out, reg, lambda vruns: execute(
+            state, vruns, store, ex, out, cache, quiet, "validation"))
         if report:
             from .report import write_report
             summary.report = write_report(state, out, reg, summary)
@@ -280,11 +275,7 @@ def report_only(out, reg=None) -> Summary:
         import tomllib
         study = parse_study(tomllib.loads(text), spath, text, reg)
         state = load_state(study, reg)
-        analyse(state, store, out, reg)
-        plan_validation(state, reg)
-        state.results = store.results()
-        analyse_validation(state, out, reg)
-        summary = _summary(state, out, store.done_ids(), t0)
+        summary = _analyse_all(state, store, out, reg)
         from .report import write_report
         summary.report = write_report(state, out, reg, summary)
     finally:
@@ -293,7 +284,18 @@ def report_only(out, reg=None) -> Summary:
     return summary
 
 
-def _summary(state: StudyState, out: Path, before: set, t0) -> Summary:
+def _analyse_all(state: StudyState, store: Store, out: Path, reg, run_validation=None) -> Summary:
+    """Analyses, validation settings (run by ``run_validation`` when given), validation."""
+    analyse(state, store, out, reg)
+    vruns = plan_validation(state, reg)
+    if run_validation is not None:
+        run_validation(vruns)
+    state.results = store.results()
+    analyse_validation(state, out, reg)
+    return _summary(state, out)
+
+
+def _summary(state: StudyState, out: Path) -> Summary:
     s = Summary(out)
     all_runs = [r for runs in list(state.design.values()) + list(state.validation.values()) for r in runs]
     ids = {r.id for r in all_runs}
