@@ -14,17 +14,21 @@ from fusionstereo.stages import Matcher
 from fusionstereo.support import grey
 from fusionstereo.types import DisparityMap
 
-# The best pipeline shipped: census and zero-mean NCC in pixel mode, windows cut to SLIC
-# segments, semi-global matching on their mean, left-right check, background hole filling,
-# a robust plane per segment for outliers, median.
+# The best pipeline shipped: census and zero-mean NCC on 3 x 3 windows (the census has its own
+# 9 x 7 transform), semi-global matching on their mean, left-right check, unknown pixels filled
+# by a colour-weighted median, a robust plane per SLIC segment for outliers, a median and a
+# small colour-weighted median. Wider windows before SGM fatten edges: radius 4 gave 18.3 %
+# mean bad1 over Motorcycle and the shared scenes under paper-six, radius 1 gives 15.1 %.
 DEFAULT_PIPELINE = {
-    "support": {"mode": "pixels", "radius": 4, "bounded": True},
+    "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},
     "costs": {"census": {}, "zncc": {}},
     "fuser": {"plugin": "weighted-sum"},          # equal weights over whatever costs are set
     "selector": {"plugin": "sgm"},
-    "refiners": [{"plugin": "lr-check"}, {"plugin": "hole-fill"}, {"plugin": "plane-fit"},
-                 {"plugin": "median"}],
+    "refiners": [{"plugin": "lr-check"}, {"plugin": "weighted-median"}, {"plugin": "plane-fit"},
+                 {"plugin": "median"},
+                 {"plugin": "weighted-median", "only_unknown": False, "radius": 5,
+                  "sigma_space": 5.0}],
 }
 
 

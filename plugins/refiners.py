@@ -1,9 +1,10 @@
-"""Built-in refiners: left-right check, median, hole filling, robust plane fit per segment."""
+"""Built-in refiners: left-right check, median, hole filling, colour-weighted median, robust
+plane fit per segment."""
 from __future__ import annotations
 
 import cv2
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy import ndimage
 
 from fusionstereo import hookimpl
@@ -117,6 +118,98 @@ class Median(Refiner):
             out = ndimage.median_filter(filled, size=self.size, mode="nearest")
         out[unknown] = np.nan
         return out
+
+
+@njit(cache=True, parallel=True)
+def _weighted_median(d, todo, img, radius, sigma_colour, spatial, dmin, bins):
+    """At each ``todo`` pixel, the median of the known disparities of its window, each voting
+    with exp(-colour distance / sigma_colour) times its ``spatial`` weight, in 1-pixel bins."""
+    H, W = d.shape
+    C = img.shape[2]
+    out = d.copy()
+    for y in prange(H):
+        hist = np.zeros(bins)
+        for x in range(W):
+            if not todo[y, x]:
+                continue
+            hist[:] = 0.0
+            total = 0.0
+            for yy in range(max(0, y - radius), min(H, y + radius + 1)):
+                for xx in range(max(0, x - radius), min(W, x + radius + 1)):
+                    v = d[yy, xx]
+                    if np.isnan(v):
+                        continue
+                    dc = 0.0
+                    for c in range(C):
+                        dc += abs(img[y, x, c] - img[yy, xx, c])
+                    w = np.exp(-dc / sigma_colour) * spatial[yy - y + radius, xx - x + radius]
+                    k = min(max(int(np.rint(v)) - dmin, 0), bins - 1)
+                    hist[k] += w
+                    total += w
+            if total <= 0.0:
+                continue
+            acc = 0.0
+            for k in range(bins):
+                acc += hist[k]
+                if acc >= 0.5 * total:
+                    out[y, x] = k + dmin
+                    break
+    return out
+
+
+def weighted_median(d: np.ndarray, image: np.ndarray, todo: np.ndarray, radius: int,
+                    sigma_colour: float, sigma_space: float) -> np.ndarray:
+    """Colour-weighted median of ``d`` (H x W, NaN unknown) at the ``todo`` pixels.
+
+    A window pixel q votes for its disparity, rounded to whole pixels, with weight
+    exp(-|I(p) - I(q)|_1 / sigma_colour - |p - q| / sigma_space): image colour in [0, 1]
+    summed over channels, distance in pixels. Pixels without a known vote keep their value.
+    """
+    known = d[np.isfinite(d)]
+    if known.size == 0 or not todo.any():
+        return d.copy()
+    dmin = int(np.floor(known.min()))
+    bins = int(np.ceil(known.max())) - dmin + 1
+    img = image if image.ndim == 3 else image[..., None]
+    yy, xx = np.mgrid[-radius:radius + 1, -radius:radius + 1]
+    spatial = np.exp(-np.hypot(yy, xx) / sigma_space)
+    return _weighted_median(np.ascontiguousarray(d, np.float32), np.ascontiguousarray(todo),
+                            np.ascontiguousarray(img, np.float32), radius, sigma_colour,
+                            spatial, dmin, bins)
+
+
+class WeightedMedian(Refiner):
+    """Colour-weighted median of the disparities around each pixel (joint weighted median, as
+    in the post-processing of cost-volume filtering, Rhemann et al. CVPR 2011).
+
+    With ``only_unknown`` (the default) it fills: unknown pixels first take the background
+    row fill of ``hole-fill``, then the weighted median of their window, so a hole takes the
+    disparity of the nearby pixels that look like it rather than of whatever lies along its
+    row; known pixels keep their values. Otherwise every pixel is filtered.
+    """
+
+    name = "weighted-median"
+    summary = "fill unknown pixels (or filter all) by a colour-weighted median of their window"
+    parameters = {
+        "radius": Param(int, 20, "window radius (side 2 r + 1), pixels", min=1, max=64),
+        "sigma_colour": Param(float, 0.05, "colour distance (L1 over channels, in [0, 1] units) "
+                              "at which a vote's weight falls by 1/e", min=1e-6),
+        "sigma_space": Param(float, 20.0, "distance (pixels) at which a vote's weight falls "
+                             "by 1/e", min=1e-6),
+        "only_unknown": Param(bool, True, "fill unknown pixels only (after a background row "
+                              "fill); false filters every pixel"),
+    }
+
+    def refine(self, disparity, context):
+        unknown = np.isnan(disparity)
+        if self.only_unknown:
+            if not unknown.any():
+                return disparity.copy()
+            todo, d = unknown, fill_holes(disparity)
+        else:
+            todo, d = np.ones(disparity.shape, bool), disparity
+        return weighted_median(d, context.pair.left, todo, self.radius, self.sigma_colour,
+                               self.sigma_space)
 
 
 @njit(cache=True)
@@ -241,5 +334,5 @@ class PlaneFit(Refiner):
 
 @hookimpl
 def register_refiners(register):
-    for cls in (LRCheck, Median, HoleFill, PlaneFit):
+    for cls in (LRCheck, Median, HoleFill, WeightedMedian, PlaneFit):
         register(cls)

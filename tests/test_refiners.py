@@ -61,3 +61,45 @@ def test_plane_fit_needs_segments(registry):
     from fusionstereo.errors import ParameterError
     with pytest.raises(ParameterError, match="needs a segmenter"):
         registry.create("refiner", "plane-fit").refine(np.zeros((4, 4), np.float32), ctx((4, 4)))
+
+
+def test_weighted_median_with_flat_weights_is_the_plain_median():
+    from scipy import ndimage
+
+    from fusionstereo_plugins.refiners import weighted_median
+    rng = np.random.default_rng(1)
+    d = rng.integers(0, 30, (30, 40)).astype(np.float32)
+    image = rng.random((30, 40, 3)).astype(np.float32)
+    out = weighted_median(d, image, np.ones(d.shape, bool), 2, 1e9, 1e9)
+    ref = ndimage.median_filter(d, size=5)
+    assert np.array_equal(out[2:-2, 2:-2], ref[2:-2, 2:-2])
+
+
+def test_weighted_median_fills_a_hole_from_the_pixels_that_look_like_it(registry):
+    # two surfaces, dark at disparity 5 above, bright at 20 below; a hole across both
+    H, W = 40, 40
+    image = np.zeros((H, W, 3), np.float32)
+    image[20:] = 0.8
+    d = np.where(np.arange(H)[:, None] < 20, 5.0, 20.0) * np.ones((1, W))
+    d = d.astype(np.float32)
+    holed = d.copy()
+    holed[10:30, 15:25] = np.nan
+    c = RefineContext(StereoPair(image, image, (0, 30)), None, lambda: None)
+    out = registry.create("refiner", "weighted-median").refine(holed, c)
+    assert np.array_equal(out, d)
+    # a hole whose row neighbours are all the far surface: the row fill is wrong, the
+    # weighted median follows the colour
+    image2 = image.copy()
+    image2[:, :] = 0.0
+    image2[10:30, 10:30] = 0.8            # a bright square at disparity 20 on a dark background
+    d2 = np.full((H, W), 5.0, np.float32)
+    d2[10:30, 10:30] = 20.0
+    holed2 = d2.copy()
+    holed2[12:28, 8:20] = np.nan          # covers the square's left edge and its background
+    c2 = RefineContext(StereoPair(image2, image2, (0, 30)), None, lambda: None)
+    row2 = registry.create("refiner", "hole-fill").refine(holed2, c2)
+    out2 = registry.create("refiner", "weighted-median").refine(holed2, c2)
+    assert (row2[12:28, 10:20] == 5.0).all()       # background wins along the row
+    assert np.array_equal(out2, d2)
+    known = np.isfinite(holed2)
+    assert np.array_equal(out2[known], holed2[known])

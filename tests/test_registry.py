@@ -21,7 +21,7 @@ BUILTINS = {
                   "compose", "level"},
     "design": {"full-factorial", "taguchi", "ccd", "box-behnken", "lhs"},
     "analysis": {"taguchi-sn", "main-effects", "rsm", "desirability", "validation"},
-    "refiner": {"lr-check", "median", "hole-fill", "plane-fit"},
+    "refiner": {"lr-check", "median", "hole-fill", "weighted-median", "plane-fit"},
     "matcher": {"fusion", "opencv-sgbm", "opencv-bm"},
     "dataset": {"motorcycle", "middlebury", "synthetic"},
 }

@@ -1,0 +1,49 @@
+"""The robustness target: the default fusion against OpenCV's SGBM on Motorcycle and the four
+shared Middlebury scenes under the six paper conditions (30 cells).
+
+    python benchmarks/robustness.py [--out results/robustness]
+
+Runs ``fusionstereo compare`` on both datasets with opencv-sgbm, the paper's plugin set and
+the default fusion (tables and figures in OUT/motorcycle and OUT/middlebury), then prints
+bad1 per cell and the target: the default below SGBM in every cell, mean bad1 <= 15 %.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from fusionstereo.compare import run_compare
+from fusionstereo.registry import get_registry
+
+ROOT = Path(__file__).resolve().parents[1]
+METHODS = ["opencv-sgbm", "fusion:paper-fuzzy", "fusion"]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default=str(ROOT / "results" / "robustness"))
+    ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data" / "middlebury-2005"))
+    args = ap.parse_args()
+    reg = get_registry()
+    frames = []
+    for label, name, params in (("motorcycle", "motorcycle", {}),
+                                ("middlebury", "middlebury", {"path": args.shared})):
+        ds = reg.create("dataset", name, params)
+        df, _, _ = run_compare(ds, ds.pairs(), "paper-six", METHODS, Path(args.out) / label, reg)
+        frames.append(df)
+    df = pd.concat(frames)
+    table = df.pivot_table(index=["pair", "condition"], columns="method", values="bad1")[METHODS]
+    print(table.round(1).to_string())
+    mean = table.mean()
+    wins = int((table["fusion"] < table["opencv-sgbm"]).sum())
+    print("\nmean bad1 over", len(table), "cells:", ", ".join(f"{m} {mean[m]:.2f}" for m in METHODS))
+    print(f"fusion below opencv-sgbm in {wins} of {len(table)} cells; "
+          f"target mean <= 15: {'met' if mean['fusion'] <= 15 else 'not met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
