@@ -17,8 +17,9 @@ from fusionstereo.types import DisparityMap
 # The best pipeline shipped: census and zero-mean NCC on 3 x 3 windows (the census has its own
 # 9 x 7 transform), semi-global matching on their mean, left-right check, unknown pixels filled
 # by a colour-weighted median, a robust plane per SLIC segment for outliers, a median and a
-# small colour-weighted median. Wider windows before SGM fatten edges: radius 4 gave 18.3 %
-# mean bad1 over Motorcycle and the shared scenes under paper-six, radius 1 gives 15.1 %.
+# small colour-weighted median. Wider windows before SGM fatten edges. Mean bad1 over Motorcycle
+# and the shared scenes under paper-six (benchmarks/robustness.py): 18.3 % with radius 4 and
+# row hole filling, 16.1 % with radius 1, 14.9 % with this pipeline.
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},

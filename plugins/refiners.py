@@ -203,8 +203,6 @@ class WeightedMedian(Refiner):
     def refine(self, disparity, context):
         unknown = np.isnan(disparity)
         if self.only_unknown:
-            if not unknown.any():
-                return disparity.copy()
             todo, d = unknown, fill_holes(disparity)
         else:
             todo, d = np.ones(disparity.shape, bool), disparity
