@@ -1,11 +1,17 @@
 """The robustness target: the default fusion against OpenCV's SGBM on Motorcycle and the four
 shared Middlebury scenes under the six paper conditions (30 cells).
 
-    python benchmarks/robustness.py [--out results/robustness]
+    python benchmarks/robustness.py [--out results/robustness] [--held-out]
 
 Runs ``fusionstereo compare`` on both datasets with opencv-sgbm, the paper's plugin set and
 the default fusion (tables and figures in OUT/motorcycle and OUT/middlebury), then prints
 bad1 per cell and the target: the default below SGBM in every cell, mean bad1 <= 15 %.
+
+The default's window radius and hole filling were chosen by measuring them on those scenes.
+``--held-out`` checks the choice on scenes nobody chose anything on: seeded synthetic pairs
+(slanted planes, occlusions) under paper-six, with both choices crossed (radius 4 or 1, row or
+colour-weighted fill: benchmarks/ablation/*.toml and the default); tables and figures in
+OUT/held-out.
 """
 from __future__ import annotations
 
@@ -22,12 +28,31 @@ ROOT = Path(__file__).resolve().parents[1]
 METHODS = ["opencv-sgbm", "fusion:paper-fuzzy", "fusion"]
 
 
+def held_out(reg, out: Path) -> int:
+    ablation = ROOT / "benchmarks" / "ablation"
+    methods = ["opencv-sgbm", *(str(ablation / f"{name}.toml") for name in
+                                ("radius-4-row-fill", "radius-1-row-fill", "radius-4-weighted-fill")),
+               "fusion"]
+    ds = reg.create("dataset", "synthetic", {"seeds": list(range(101, 113)), "width": 320,
+                                             "height": 240, "max_disparity": 40,
+                                             "n_objects": 5})
+    df, _, _ = run_compare(ds, ds.pairs(), "paper-six", methods, out, reg)
+    mean = df.groupby("method")["bad1"].mean()[methods]
+    print(f"held-out synthetic scenes, mean bad1 over {len(df) // len(methods)} cells:")
+    for m in methods:
+        print(f"  {Path(m).stem:24s} {mean[m]:6.2f}")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default=str(ROOT / "results" / "robustness"))
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data" / "middlebury-2005"))
+    ap.add_argument("--held-out", action="store_true", help="the ablation on synthetic scenes")
     args = ap.parse_args()
     reg = get_registry()
+    if args.held_out:
+        return held_out(reg, Path(args.out) / "held-out")
     frames = []
     for label, name, params in (("motorcycle", "motorcycle", {}),
                                 ("middlebury", "middlebury", {"path": args.shared})):

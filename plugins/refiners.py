@@ -121,11 +121,14 @@ class Median(Refiner):
 
 
 @njit(cache=True, parallel=True)
-def _weighted_median(d, todo, img, radius, sigma_colour, spatial, dmin, bins):
+def _weighted_median(d, todo, img, radius, colour, spatial, dmin, bins):
     """At each ``todo`` pixel, the median of the known disparities of its window, each voting
-    with exp(-colour distance / sigma_colour) times its ``spatial`` weight, in 1-pixel bins."""
+    with its ``colour`` weight (a table over the L1 colour distance, in 1 / (len - 1) steps of
+    the largest distance, the number of channels) times its ``spatial`` weight, in 1-pixel
+    bins."""
     H, W = d.shape
     C = img.shape[2]
+    per_unit = (colour.size - 1) / C
     out = d.copy()
     for y in prange(H):
         hist = np.zeros(bins)
@@ -142,7 +145,7 @@ def _weighted_median(d, todo, img, radius, sigma_colour, spatial, dmin, bins):
                     dc = 0.0
                     for c in range(C):
                         dc += abs(img[y, x, c] - img[yy, xx, c])
-                    w = np.exp(-dc / sigma_colour) * spatial[yy - y + radius, xx - x + radius]
+                    w = colour[int(dc * per_unit + 0.5)] * spatial[yy - y + radius, xx - x + radius]
                     k = min(max(int(np.rint(v)) - dmin, 0), bins - 1)
                     hist[k] += w
                     total += w
@@ -173,9 +176,12 @@ def weighted_median(d: np.ndarray, image: np.ndarray, todo: np.ndarray, radius: 
     img = image if image.ndim == 3 else image[..., None]
     yy, xx = np.mgrid[-radius:radius + 1, -radius:radius + 1]
     spatial = np.exp(-np.hypot(yy, xx) / sigma_space)
+    # the colour weight from a table: exp dominated the time; steps of 1/4096 of the largest
+    # distance move a weight by under 2 % at the default sigma
+    colour = np.exp(-np.linspace(0.0, img.shape[2], 4096 * img.shape[2] + 1) / sigma_colour)
     return _weighted_median(np.ascontiguousarray(d, np.float32), np.ascontiguousarray(todo),
-                            np.ascontiguousarray(img, np.float32), radius, sigma_colour,
-                            spatial, dmin, bins)
+                            np.ascontiguousarray(np.clip(img, 0.0, 1.0), np.float32), radius,
+                            colour, spatial, dmin, bins)
 
 
 class WeightedMedian(Refiner):
