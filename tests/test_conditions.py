@@ -169,3 +169,15 @@ def test_compare_end_to_end_on_a_small_synthetic_scene(tmp_path):
     # the default fusion pipeline beats SGBM in every condition of this scene
     piv = df.pivot_table(index="condition", columns="method", values="bad1")
     assert (piv["fusion"] < piv["opencv-sgbm"]).all()
+
+
+def test_default_holds_on_a_real_scene_when_the_right_view_is_twice_as_exposed(registry, shared_scenes):
+    from fusionstereo.metrics import evaluate_pair
+    ds = registry.create("dataset", "middlebury", {"path": str(shared_scenes)})
+    pair = apply_named(ds.load("Dolls"), "11-21", registry, dataset=ds, pair_id="Dolls")
+    bad1 = {m: evaluate_pair(registry.create("matcher", m).match(pair).values, pair)["bad1"]
+            for m in ("fusion", "opencv-sgbm")}
+    # SGBM collapses (about 61 %); the default stays under the plain census matcher's 14-15 %
+    # on this scene with identical views (BASELINES.md)
+    assert bad1["opencv-sgbm"] > 50
+    assert bad1["fusion"] < 14
