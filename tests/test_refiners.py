@@ -89,8 +89,7 @@ def test_weighted_median_fills_a_hole_from_the_pixels_that_look_like_it(registry
     assert np.array_equal(out, d)
     # a hole whose row neighbours are all the far surface: the row fill is wrong, the
     # weighted median follows the colour
-    image2 = image.copy()
-    image2[:, :] = 0.0
+    image2 = np.zeros_like(image)
     image2[10:30, 10:30] = 0.8            # a bright square at disparity 20 on a dark background
     d2 = np.full((H, W), 5.0, np.float32)
     d2[10:30, 10:30] = 20.0
