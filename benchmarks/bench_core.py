@@ -14,10 +14,10 @@ import time
 
 import numpy as np
 
-from fusionstereo.cache import StageCache
-from fusionstereo.pipeline import Pipeline
-from fusionstereo.registry import get_registry
-from fusionstereo.types import Support
+from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.pipeline import Pipeline
+from fusionstereo.matching.types import Support
+from fusionstereo.plugin.registry import get_registry
 
 TARGETS = {"ncc": 0.15, "gradient-sad": 0.15, "sad": 0.15, "census": 0.15, "nmi": 0.5}
 PAPER = {
@@ -44,9 +44,9 @@ def peak_rss_of_match() -> float:
         "import resource, json, sys\n"
         "sys.path.insert(0, %r)\n"
         "from bench_core import PAPER\n"
-        "from fusionstereo.registry import get_registry\n"
-        "from fusionstereo.pipeline import Pipeline\n"
-        "from fusionstereo.cache import StageCache\n"
+        "from fusionstereo import get_registry\n"
+        "from fusionstereo.matching.pipeline import Pipeline\n"
+        "from fusionstereo.matching.cache import StageCache\n"
         "pair = get_registry().create('dataset', 'motorcycle').load('motorcycle')\n"
         "import gc; gc.collect()\n"
         "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"

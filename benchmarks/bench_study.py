@@ -33,10 +33,10 @@ def run(out: Path, *extra) -> tuple[float, dict]:
 
 
 def one_match() -> float:
-    from fusionstereo.cache import StageCache
-    from fusionstereo.condition import apply_named
-    from fusionstereo.pipeline import Pipeline
-    from fusionstereo.registry import get_registry
+    from fusionstereo.matching.cache import StageCache
+    from fusionstereo.matching.conditions import apply_named
+    from fusionstereo.matching.pipeline import Pipeline
+    from fusionstereo.plugin.registry import get_registry
     from fusionstereo.study import read_study
     reg = get_registry()
     study = read_study(STUDY, reg)

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fusionstereo.metrics import occlusion_from_disparities
-from fusionstereo.pipeline import Pipeline
-from fusionstereo.registry import get_registry
+from fusionstereo.matching.metrics import occlusion_from_disparities
+from fusionstereo.matching.pipeline import Pipeline
+from fusionstereo.plugin.registry import get_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 

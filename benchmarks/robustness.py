@@ -21,8 +21,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from fusionstereo.compare import run_compare
-from fusionstereo.registry import get_registry
+from fusionstereo.matching.compare import run_compare
+from fusionstereo.plugin.registry import get_registry
 
 ROOT = Path(__file__).resolve().parents[1]
 METHODS = ["opencv-sgbm", "fusion:paper-fuzzy", "fusion"]

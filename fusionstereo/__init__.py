@@ -1,19 +1,64 @@
-"""fusionstereo: fuzzy fusion of stereo matching costs, and designed experiments on them."""
+"""fusionstereo: fuzzy fusion of stereo matching costs, and designed experiments on them.
+
+What plugin authors and users import lives here::
+
+    from fusionstereo import TermCost, Param, grey, hookimpl      # a cost plugin
+    from fusionstereo import match, load_pair, make_matcher       # matching from Python
+
+Names are loaded on first use, so importing the package (and starting the command line)
+does not import numba, OpenCV or the scientific stack.
+"""
+from __future__ import annotations
+
+import importlib
+
 import pluggy
 
 __version__ = "0.1.0"
 
 hookimpl = pluggy.HookimplMarker("fusionstereo")
 
+# public name -> module that defines it
+_PUBLIC = {
+    # the plugin kernel
+    "Plugin": "plugin.base", "Param": "plugin.params", "Check": "plugin.params",
+    "odd": "plugin.params", "get_registry": "plugin.registry",
+    "FusionStereoError": "plugin.errors", "ParameterError": "plugin.errors",
+    "InputError": "plugin.errors", "PluginNotFound": "plugin.errors",
+    # the contracts of the plugin kinds
+    "Cost": "kinds.cost", "TermCost": "kinds.cost", "INVARIANCES": "kinds.cost",
+    "Segmenter": "kinds.segmenter", "N_SEGMENTS": "kinds.segmenter",
+    "Fuser": "kinds.fuser", "Selector": "kinds.selector",
+    "Refiner": "kinds.refiner", "RefineContext": "kinds.refiner",
+    "Matcher": "kinds.matcher", "Dataset": "kinds.dataset",
+    "Condition": "kinds.condition", "ConditionContext": "kinds.condition",
+    "decode": "kinds.condition", "encode": "kinds.condition", "quantise": "kinds.condition",
+    "RuleBase": "kinds.rulebase", "RuleBaseFile": "kinds.rulebase",
+    "Design": "kinds.design",
+    "Analysis": "kinds.analysis", "AnalysisResult": "kinds.analysis",
+    "AnalysisContext": "kinds.analysis", "Optimum": "kinds.analysis",
+    "SummaryTable": "kinds.analysis",
+    "Executor": "kinds.executor",
+    # data passed between stages, and helpers costs share
+    "StereoPair": "matching.types", "Scores": "matching.types", "Support": "matching.types",
+    "Segmentation": "matching.types", "DisparityMap": "matching.types",
+    "grey": "matching.support",
+    # matching from Python
+    "match": "matching.api", "load_pair": "matching.api", "make_matcher": "matching.api",
+    "evaluate_pair": "matching.metrics",
+}
 
-def match(left, right, disparities, config=None, **kwargs):
-    """Match a pair: returns a :class:`fusionstereo.types.DisparityMap` (H x W, NaN unknown).
-
-    ``config`` is a pipeline table (as in a ``[pipeline]`` TOML table), a path to a TOML file,
-    or None for the default configuration. ``timings`` on the result gives seconds per stage.
-    """
-    from .pipeline import match as _match
-    return _match(left, right, disparities, config=config, **kwargs)
+__all__ = ["hookimpl", "__version__", *_PUBLIC]
 
 
-__all__ = ["hookimpl", "match", "__version__"]
+def __getattr__(name):
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'fusionstereo' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

@@ -3,10 +3,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from hypothesis import settings
 
-from fusionstereo.registry import get_registry
+from fusionstereo.plugin.registry import get_registry
 
 # CI runs the same examples every time; locally hypothesis explores
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)

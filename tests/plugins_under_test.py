@@ -1,10 +1,9 @@
 """Deliberately wrong costs that the kit must catch (tests only)."""
 import numpy as np
+from fusionstereo_plugins.cost.difference import abs_terms
 
-from fusionstereo.cost import TermCost
-from fusionstereo.support import grey
-
-from fusionstereo_plugins.costs.difference import abs_terms
+from fusionstereo.kinds.cost import TermCost
+from fusionstereo.matching.support import grey
 
 
 class _Base(TermCost):
@@ -35,7 +34,7 @@ class WrongRange(_Base):
         return 1.5 * super().finish(sums, n)
 
     def score(self, left, right, disparities, support):
-        from fusionstereo.support import Aggregator
+        from fusionstereo.matching.support import Aggregator
         agg = Aggregator(support, left.shape[:2])
         fl, fr = self.features(left), self.features(right)
         ds = np.arange(disparities[0], disparities[1] + 1)
@@ -47,7 +46,7 @@ class WrongRange(_Base):
             v = self.finish(s[:-1], np.maximum(s[-1], 1))
             v[agg.undefined(s[-1])] = np.nan
             vals[i] = v
-        from fusionstereo.types import Scores
+        from fusionstereo.matching.types import Scores
         return Scores(vals, ds, support.mode)
 
 

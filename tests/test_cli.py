@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fusionstereo.cli import main
-from fusionstereo.io import read_disparity, read_image, write_image, write_pfm
+from fusionstereo.matching.io import read_disparity, read_image, write_image, write_pfm
 
 FAST = """
 [pipeline]

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from fusionstereo.condition import (ConditionContext, apply_named, condition_names, decode,
-                                    parse_name)
-from fusionstereo.errors import InputError, ParameterError
+from fusionstereo.kinds.condition import ConditionContext, decode
+from fusionstereo.matching.conditions import apply_named, condition_names, parse_name
+from fusionstereo.plugin.errors import InputError, ParameterError
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_exposure_noise_is_seeded(registry, view):
 
 
 def test_illumination_field_is_smooth_positive_and_mean_one(registry):
-    from fusionstereo_plugins.conditions import irradiance_field
+    from fusionstereo_plugins.condition import irradiance_field
     e = irradiance_field((200, 300), 0.1, 0.2, 0.6, 2.0, 0.3)
     assert e.min() > 0 and e.mean() == pytest.approx(1.0)
     gy, gx = np.gradient(e)
@@ -172,7 +172,7 @@ def test_compare_end_to_end_on_a_small_synthetic_scene(tmp_path):
 
 
 def test_default_holds_on_a_real_scene_when_the_right_view_is_twice_as_exposed(registry, shared_scenes):
-    from fusionstereo.metrics import evaluate_pair
+    from fusionstereo.matching.metrics import evaluate_pair
     ds = registry.create("dataset", "middlebury", {"path": str(shared_scenes)})
     pair = apply_named(ds.load("Dolls"), "11-21", registry, dataset=ds, pair_id="Dolls")
     bad1 = {m: evaluate_pair(registry.create("matcher", m).match(pair).values, pair)["bad1"]

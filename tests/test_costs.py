@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from fusionstereo.support import grey
-from fusionstereo.types import Segmentation, Support
+from fusionstereo.matching.support import grey
+from fusionstereo.matching.types import Segmentation, Support
 
 COSTS = ["ncc", "zncc", "nmi", "gradient-sad", "sad", "ssd", "census", "rank", "bt"]
 
@@ -49,8 +49,9 @@ def test_contract_range_shape_nan(registry, shift_pair, name, mode):
 def test_exact_shift_recovered_where_textured(registry, name, shift_pair):
     """Integer fronto-parallel scene: the true disparity wins at non-occluded pixels away
     from depth edges (pixel mode, 7x7 windows)."""
-    from fusionstereo.metrics import occlusion_from_disparities
     from scipy import ndimage
+
+    from fusionstereo.matching.metrics import occlusion_from_disparities
     cost = registry.create("cost", name)
     sup = Support("pixels", radius=3, bounded=False)
     sc = cost.score(shift_pair.left, shift_pair.right, shift_pair.disparities, sup)
@@ -105,7 +106,7 @@ def test_ncc_zncc_match_direct_formula(registry, motorcycle):
 
 
 def test_nmi_matches_histogram_definition(registry, motorcycle):
-    from fusionstereo_plugins.costs.mutual_information import quantile_bins
+    from fusionstereo_plugins.cost.mutual_information import quantile_bins
     L, R = grey(motorcycle.left)[50:130, 300:420], grey(motorcycle.right)[50:130, 300:420]
     seg = grid_seg(80, 120, 20, 24)
     sup = Support("segments", segmentation=seg)
@@ -204,7 +205,7 @@ def test_color_rgb_differs_from_grey_and_stays_in_range(registry, shift_pair):
 
 
 def test_bad_census_window(registry):
-    from fusionstereo.errors import ParameterError
+    from fusionstereo.plugin.errors import ParameterError
     with pytest.raises(ParameterError, match="odd"):
         registry.create("cost", "census", {"window_height": 4})
     with pytest.raises(ParameterError, match="at most 64"):

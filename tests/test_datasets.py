@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from fusionstereo.errors import InputError, ParameterError
+from fusionstereo.plugin.errors import InputError, ParameterError
 
 
 def test_motorcycle(motorcycle):
@@ -21,8 +21,8 @@ def test_shared_middlebury_2005_third_size(registry, shared_scenes, scene):
     assert 60 < np.nanmax(pair.gt) < 80 and pair.disparities[1] == int(np.ceil(np.nanmax(pair.gt)))
     assert pair.gt_right is not None
     # the ground truth is right: the left view, warped by it, matches the right view
-    from fusionstereo.metrics import occlusion_from_disparities
-    from fusionstereo.support import grey
+    from fusionstereo.matching.metrics import occlusion_from_disparities
+    from fusionstereo.matching.support import grey
     m = occlusion_from_disparities(pair.gt, pair.gt_right)
     ys, xs = np.nonzero(m)
     xr = np.rint(xs - pair.gt[ys, xs]).astype(int)
@@ -31,8 +31,9 @@ def test_shared_middlebury_2005_third_size(registry, shared_scenes, scene):
 
 
 def test_middlebury_2014_and_2001_layouts(tmp_path, registry, shift_pair):
-    from fusionstereo.io import write_image, write_pfm
     import cv2
+
+    from fusionstereo.matching.io import write_image, write_pfm
     s14 = tmp_path / "scene14"
     write_image(s14 / "im0.png", shift_pair.left)
     write_image(s14 / "im1.png", shift_pair.right)
@@ -67,7 +68,7 @@ def test_synthetic_is_seeded_and_exact(registry, shift_pair):
     other = registry.create("dataset", "synthetic", {"seeds": [4]}).load("seed-4")
     assert not np.array_equal(other.left[:72, :96], shift_pair.left)
     # exact integer shift: every pixel visible in both views has left(x) == right(x - d)
-    from fusionstereo.metrics import occlusion_from_disparities
+    from fusionstereo.matching.metrics import occlusion_from_disparities
     m = occlusion_from_disparities(shift_pair.gt, shift_pair.gt_right)
     ys, xs = np.nonzero(m)
     xr = (xs - shift_pair.gt[ys, xs]).astype(int)
@@ -77,7 +78,7 @@ def test_synthetic_is_seeded_and_exact(registry, shift_pair):
 
 def test_synthetic_slanted_ground_truth_consistent(registry):
     p = registry.create("dataset", "synthetic", {"seeds": [1], "slanted": True}).load()
-    from fusionstereo.metrics import occlusion_from_disparities
+    from fusionstereo.matching.metrics import occlusion_from_disparities
     m = occlusion_from_disparities(p.gt, p.gt_right, tolerance=0.5)
     assert m.mean() > 0.8
     assert len(np.unique(np.round(p.gt, 3))) > 50    # not piecewise constant

@@ -3,8 +3,8 @@ import inspect
 import re
 from pathlib import Path
 
-from fusionstereo import hookspecs
-from fusionstereo.registry import KINDS
+from fusionstereo.plugin import hookspecs
+from fusionstereo.plugin.registry import KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
 

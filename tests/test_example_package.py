@@ -37,7 +37,7 @@ def test_example_is_listed_with_its_distribution(installed):
 
 def test_example_cost_passes_the_kit(installed):
     code = ("from fusionstereo.testing import check_cost\n"
-            "from fusionstereo.registry import get_registry\n"
+            "from fusionstereo import get_registry\n"
             "r = check_cost(get_registry().create('cost', 'log-zncc'), examples=200)\n"
             "print(r); r.raise_if_failed()")
     out = run(installed, "-c", code)

@@ -1,10 +1,11 @@
 """Fuzzy engine: published answers, scikit-fuzzy side by side, compiled vs exact, file formats."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 import skfuzzy as fuzz
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pathlib import Path
 
 from fusionstereo import fuzzy
 from fusionstereo.fuzzy import FuzzyError, FuzzySystem, Rule, Term, Variable
@@ -204,7 +205,7 @@ def test_malformed_fis_errors_name_file_and_place(tmp_path, what, edit, msg):
 
 
 def test_toml_rule_errors_name_term_and_valid_ones(tmp_path):
-    text = (Path(fuzzy.load.__code__.co_filename).parents[2] / "plugins" / "rulebases" /
+    text = (Path(fuzzy.load.__code__.co_filename).parents[2] / "plugins" / "rulebase" /
             "radiometric-36.toml").read_text()
     (tmp_path / "r.toml").write_text(text.replace('"Below average", "Below average"]', '"Below average", "Beloww average"]'))
     with pytest.raises(FuzzyError, match=r"r.toml: tables\[0\] cell \[1\]\[5\]: output 'rating' has no term 'Beloww average' \(did you mean 'Below average'\?\); terms: Poor, Very bad"):

@@ -6,9 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from fusionstereo.cache import StageCache
-from fusionstereo.errors import ParameterError
-from fusionstereo.pipeline import Pipeline
+from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.pipeline import Pipeline
+from fusionstereo.plugin.errors import ParameterError
 
 PAPER = {
     "segmenter": {"plugin": "slic", "n_segments": 200},

@@ -3,9 +3,16 @@ import struct
 import numpy as np
 import pytest
 
-from fusionstereo.errors import InputError
-from fusionstereo.io import read_disparity, read_image, read_pfm, write_png16, write_pfm, write_colour
-from fusionstereo.metrics import evaluate, occlusion_from_disparities
+from fusionstereo.matching.io import (
+    read_disparity,
+    read_image,
+    read_pfm,
+    write_colour,
+    write_pfm,
+    write_png16,
+)
+from fusionstereo.matching.metrics import evaluate, occlusion_from_disparities
+from fusionstereo.plugin.errors import InputError
 
 
 @pytest.mark.parametrize("little", [True, False])

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 
 import fusionstereo
-from fusionstereo.cache import StageCache
-from fusionstereo.errors import FusionStereoError, InputError, ParameterError
-from fusionstereo.metrics import evaluate_pair
-from fusionstereo.pipeline import Pipeline
+from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.metrics import evaluate_pair
+from fusionstereo.matching.pipeline import Pipeline
+from fusionstereo.plugin.errors import FusionStereoError, InputError, ParameterError
 
 PAPER_LIKE = {
     "segmenter": {"plugin": "slic", "n_segments": 200},
@@ -95,8 +95,9 @@ def test_bad_images(shift_pair):
 
 
 def test_mix_fuser_formula():
-    from fusionstereo.types import Scores
-    from fusionstereo_plugins.fusers import Mix
+    from fusionstereo_plugins.fuser import Mix
+
+    from fusionstereo.matching.types import Scores
     a = Scores(np.array([[0.2, 0.4]], np.float32), np.array([0]), "segments")
     b = Scores(np.array([[1.0, np.nan]], np.float32), np.array([0]), "segments")
     c = Scores(np.array([[0.0, 0.5]], np.float32), np.array([0]), "segments")
@@ -109,7 +110,7 @@ def test_mix_fuser_formula():
 
 
 def test_argmax_ties_nan_and_subpixel():
-    from fusionstereo_plugins.selectors import best_of
+    from fusionstereo_plugins.selector.wta import best_of
     ds = np.arange(3, 8)
     v = np.array([[0.1, np.nan, 0.5], [0.9, np.nan, 0.5], [0.9, np.nan, 0.5],
                   [0.2, np.nan, 0.7], [0.1, np.nan, 0.6]], np.float32)
@@ -127,8 +128,8 @@ def test_same_inputs_same_numbers(shift_pair):
 
 
 def test_sgm_selector_smooths_a_noisy_volume_and_needs_pixel_mode():
-    from fusionstereo_plugins.selectors import best_of
-    from fusionstereo_plugins.sgm import SGM
+    from fusionstereo_plugins.selector.sgm import SGM
+    from fusionstereo_plugins.selector.wta import best_of
     rng = np.random.default_rng(0)
     D, H, W = 16, 40, 60
     truth = np.where(np.arange(W)[None, :] < 30, 4, 9) * np.ones((H, 1), int)

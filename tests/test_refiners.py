@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from fusionstereo.stages import RefineContext
-from fusionstereo.types import Segmentation, StereoPair
+from fusionstereo.kinds.refiner import RefineContext
+from fusionstereo.matching.types import Segmentation, StereoPair
 
 
 def ctx(shape, seg=None, right=None):
@@ -58,15 +58,14 @@ def test_plane_fit_recovers_slanted_plane_despite_outliers(registry):
 
 
 def test_plane_fit_needs_segments(registry):
-    from fusionstereo.errors import ParameterError
+    from fusionstereo.plugin.errors import ParameterError
     with pytest.raises(ParameterError, match="needs a segmenter"):
         registry.create("refiner", "plane-fit").refine(np.zeros((4, 4), np.float32), ctx((4, 4)))
 
 
 def test_weighted_median_with_flat_weights_is_the_plain_median():
+    from fusionstereo_plugins.refiner import weighted_median
     from scipy import ndimage
-
-    from fusionstereo_plugins.refiners import weighted_median
     rng = np.random.default_rng(1)
     d = rng.integers(0, 30, (30, 40)).astype(np.float32)
     image = rng.random((30, 40, 3)).astype(np.float32)

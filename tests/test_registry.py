@@ -7,9 +7,9 @@ from importlib import metadata
 import pytest
 
 import fusionstereo
-from fusionstereo import registry as regmod
-from fusionstereo.errors import ParameterError, PluginNotFound
-from fusionstereo.registry import KINDS, Registry
+from fusionstereo.plugin import registry as regmod
+from fusionstereo.plugin.errors import ParameterError, PluginNotFound
+from fusionstereo.plugin.registry import KINDS, Registry
 
 BUILTINS = {
     "cost": {"ncc", "zncc", "nmi", "gradient-sad", "sad", "ssd", "census", "rank", "bt"},
@@ -46,7 +46,7 @@ def test_core_never_imports_plugins():
 
 
 def test_one_hookspec_per_kind_documented():
-    from fusionstereo import hookspecs
+    from fusionstereo.plugin import hookspecs
     for kind, hook in KINDS.items():
         fn = getattr(hookspecs, hook)
         assert fn.__doc__ and fn.__doc__.strip(), hook
@@ -109,7 +109,7 @@ def test_environment_restricts_distributions(monkeypatch):
 
 
 def test_trace_goes_to_stderr():
-    code = "from fusionstereo.registry import Registry; Registry().names('cost')"
+    code = "from fusionstereo.plugin.registry import Registry; Registry().names('cost')"
     env = dict(__import__("os").environ, FUSIONSTEREO_TRACE="1")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.returncode == 0
@@ -118,7 +118,8 @@ def test_trace_goes_to_stderr():
 
 def test_local_module_registers_like_an_entry_point():
     import types
-    from fusionstereo.cost import Cost
+
+    from fusionstereo.kinds.cost import Cost
     mod = types.ModuleType("my_plugin")
 
     class Zero(Cost):
@@ -138,7 +139,8 @@ def test_local_module_registers_like_an_entry_point():
 
 def test_duplicate_name_warns_and_keeps_first():
     import types
-    from fusionstereo.cost import Cost
+
+    from fusionstereo.kinds.cost import Cost
 
     def make(label):
         mod = types.ModuleType(label)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from fusionstereo.errors import ParameterError
+from fusionstereo.plugin.errors import ParameterError
 
 
 def _connected(labels):
@@ -29,7 +29,7 @@ def test_slic_regions_connected_and_close_to_skimage(registry, motorcycle):
     assert _connected(ours.labels)
     assert abs(ours.n - ref.n) <= 0.2 * ref.n
     # both follow image edges: mean within-segment variance far below the image's
-    from fusionstereo.support import grey
+    from fusionstereo.matching.support import grey
     g = grey(img)
     for seg in (ours, ref):
         within = np.mean([g[seg.labels == s].var() for s in range(seg.n)])

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fusionstereo.errors import InputError, ParameterError
+from fusionstereo.plugin.errors import InputError, ParameterError
 from fusionstereo.stats import desirability as DS
 from fusionstereo.stats.factors import make_factor
 from fusionstereo.stats.rsm import fit_rsm

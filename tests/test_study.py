@@ -205,7 +205,7 @@ def _fragile_module():
     import types
 
     from fusionstereo import hookimpl
-    from fusionstereo.params import Param
+    from fusionstereo.plugin.params import Param
     Fragile.parameters = {"level": Param(int, 1, "which level", min=1, max=3)}
     mod = types.ModuleType("fragile_plugin")
 

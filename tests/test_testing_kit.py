@@ -1,10 +1,9 @@
 """The plugin-author kit: every built-in passes it, and deliberately wrong plugins are caught."""
 
 import pytest
+from plugins_under_test import WrongDisparity, WrongGain, WrongRange  # noqa: E402
 
 from fusionstereo.testing import check_cost, check_design, check_rulebase, check_segmenter
-
-from plugins_under_test import WrongDisparity, WrongGain, WrongRange  # noqa: E402
 
 
 @pytest.mark.parametrize("name", ["ncc", "zncc", "nmi", "gradient-sad", "sad", "ssd", "census", "rank", "bt"])

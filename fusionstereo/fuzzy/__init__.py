@@ -8,30 +8,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import ClassVar
 
-from ..plugin import Plugin
 from .fis import read_fis, write_fis
 from .rulefile import read_rulebase, write_rulebase
 from .system import FuzzyError, FuzzySystem, Rule, Term, Variable
-
-
-class RuleBase(Plugin):
-    """A rule-base plugin: ``system()`` returns its FuzzySystem."""
-
-    kind: ClassVar[str] = "rulebase"
-
-    def system(self) -> FuzzySystem:
-        raise NotImplementedError
-
-
-class RuleBaseFile(RuleBase):
-    """A rule base stored in a .fis or .toml file beside the plugin's code."""
-
-    path: ClassVar[str] = ""
-
-    def system(self) -> FuzzySystem:
-        return read(self.path)
 
 
 def read(path) -> FuzzySystem:
@@ -68,11 +48,10 @@ def load(name_or_path, registry=None) -> FuzzySystem:
     if p.suffix.lower() in (".fis", ".toml") or p.is_file():
         system = read(p)
     else:
-        from ..registry import get_registry
+        from ..plugin.registry import get_registry
         system = (registry or get_registry()).create("rulebase", key).system()
     _loaded[key] = system
     return system
 
 
-__all__ = ["FuzzySystem", "Variable", "Term", "Rule", "FuzzyError", "RuleBase", "RuleBaseFile",
-           "load", "read", "write", "read_fis", "write_fis", "read_rulebase", "write_rulebase"]
+__all__ = ["FuzzySystem", "Variable", "Term", "Rule", "FuzzyError", "load", "read", "write", "read_fis", "write_fis", "read_rulebase", "write_rulebase"]

@@ -179,6 +179,6 @@ def fis_text(system: FuzzySystem) -> str:
 
 def write_fis(system: FuzzySystem, path: str | os.PathLike) -> None:
     """Write ``system`` as a .fis file that MATLAB's readfis and ours read back identically."""
-    from ..io import atomic_path
+    from ..matching.io import atomic_path
     with atomic_path(path) as tmp:
         Path(tmp).write_text(fis_text(system))

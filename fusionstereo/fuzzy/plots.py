@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io import save_figure
+from ..matching.io import save_figure
 
 
 def surface_figure(system, path, inputs=(0, 1), output=0, points=61, exact=True):

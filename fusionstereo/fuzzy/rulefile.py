@@ -36,7 +36,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from ..params import did_you_mean
+from ..plugin.params import did_you_mean
 from .system import FuzzyError, FuzzySystem, Rule, Term, Variable, read_source
 
 SYSTEM_KEYS = {"name", "type", "and", "or", "implication", "aggregation", "defuzzifier", "no_fire"}
@@ -199,6 +199,6 @@ def rulebase_text(system: FuzzySystem) -> str:
 
 
 def write_rulebase(system: FuzzySystem, path: str | os.PathLike) -> None:
-    from ..io import atomic_path
+    from ..matching.io import atomic_path
     with atomic_path(path) as tmp:
         Path(tmp).write_text(rulebase_text(system))

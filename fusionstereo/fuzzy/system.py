@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import FusionStereoError
+from ..plugin.errors import FusionStereoError
 from . import kernels
 from .membership import PIECEWISE_LINEAR, SUGENO, as_trapezoid, check_params, evaluate_mf
 
@@ -458,6 +458,34 @@ class FuzzySystem:
         text = f"if {conn.join(side(self.inputs, rule.antecedent))} then " + ", ".join(
             side(self.outputs, rule.consequent))
         return text + (f" ({rule.weight:g})" if rule.weight != 1 else "")
+
+    def describe(self) -> dict:
+        """The system as plain data: operators, variables with their terms, rules as text."""
+        def var(v):
+            return {"name": v.name, "range": list(v.range),
+                    "terms": [{"name": t.name, "mf": t.kind, "params": t.params} for t in v.terms]}
+
+        return {"name": self.name, "type": self.kind, "and": self.and_method, "or": self.or_method,
+                "implication": self.imp_method, "aggregation": self.agg_method,
+                "defuzzifier": self.defuzz, "no_fire": self.no_fire,
+                "inputs": [var(v) for v in self.inputs], "outputs": [var(v) for v in self.outputs],
+                "rules": [self.rule_text(r) for r in self.rules]}
+
+    def rule_table(self):
+        """For two inputs and one output with one plain AND rule per pair of terms: (row
+        variable, column variable, cells) with ``cells[i][j]`` the output term's name of row
+        term i and column term j; else None."""
+        if len(self.inputs) != 2 or len(self.outputs) != 1:
+            return None
+        a, b = self.inputs
+        if len(self.rules) != len(a.terms) * len(b.terms):
+            return None
+        cell = {(r.antecedent[0], r.antecedent[1]): self.outputs[0].terms[abs(r.consequent[0]) - 1].name
+                for r in self.rules if r.antecedent[0] > 0 and r.antecedent[1] > 0 and r.consequent[0] > 0}
+        if len(cell) != len(self.rules):
+            return None
+        cells = [[cell[(i, j)] for j in range(1, len(b.terms) + 1)] for i in range(1, len(a.terms) + 1)]
+        return a, b, cells
 
     def __eq__(self, other):
         if not isinstance(other, FuzzySystem):

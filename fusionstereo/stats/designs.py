@@ -9,7 +9,7 @@ import itertools
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..plugin.errors import ParameterError
 
 # Standard Taguchi arrays, levels 1-based as printed in the literature.
 L18 = """

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from ..errors import InputError
+from ..plugin.errors import InputError
 
 GOALS = ("maximize", "minimize", "target")
 

@@ -5,7 +5,7 @@ import itertools
 
 import numpy as np
 
-from ..io import save_figure
+from ..matching.io import save_figure
 
 
 def _plt():

@@ -17,7 +17,7 @@ import pandas as pd
 import statsmodels.api as sm
 from scipy import stats
 
-from ..errors import InputError
+from ..plugin.errors import InputError
 
 ORDERS = ("linear", "interaction", "quadratic")
 

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from ..errors import InputError
+from ..plugin.errors import InputError
 
 KINDS = ("smaller", "larger", "nominal")
 

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import FusionStereoError
+from ..kinds.analysis import AnalysisContext
+from ..plugin.errors import FusionStereoError
 from .schema import AnalysisSpec, Experiment
 
 
@@ -89,21 +90,16 @@ def _goals(table, cols, specs) -> dict:
 
 
 def run_analysis(spec: AnalysisSpec, exp: Experiment, key, table, cols, specs, out: Path, reg,
-                 seed: int, extra=None) -> Outcome:
+                 seed: int, points=None) -> Outcome:
+    """Run one analysis on ``table``; a failure is kept on the outcome, never raised."""
     outcome = Outcome(exp.name, spec.plugin, spec.scope, key, responses=list(spec.responses))
-    params = dict(spec.params)
     try:
         table = _clean(table, cols, outcome)
         if table.empty:
             raise FusionStereoError("no finished runs to analyse")
-        if spec.plugin == "desirability":
-            if not params.get("goals"):
-                params["goals"] = _goals(table, cols, specs)
-            params.setdefault("seed", seed)
-        if extra:
-            params.update(extra)
-        analysis = reg.create("analysis", spec.plugin, params, f"analysis {spec.plugin!r}")
-        outcome.result = analysis.run(table, exp.factors, cols, out)
+        context = AnalysisContext(seed=seed, goals=_goals(table, cols, specs), points=list(points or []))
+        analysis = reg.create("analysis", spec.plugin, dict(spec.params), f"analysis {spec.plugin!r}")
+        outcome.result = analysis.run(table, exp.factors, cols, out, context=context)
     except FusionStereoError as exc:
         outcome.error = str(exc)
     except Exception as exc:  # an analysis plugin's bug must not lose the runs or the report
@@ -111,20 +107,27 @@ def run_analysis(spec: AnalysisSpec, exp: Experiment, key, table, cols, specs, o
     return outcome
 
 
-def optimum_of(outcomes: list[Outcome], exp: Experiment, conditions) -> dict[str, dict] | None:
-    """condition -> optimum settings, from the experiment's desirability analysis."""
+def optimum_of(outcomes: list[Outcome], conditions) -> dict[str, dict] | None:
+    """condition -> optimum settings, from the experiment's first analysis that yields one
+    (an optimum across or pooled over the conditions holds for each of them)."""
     for o in outcomes:
-        if o.analysis == "desirability" and o.result is not None:
-            opt = o.result.summary["optimum"]
-            if o.key in ("all", "pooled"):
-                return {c: opt for c in conditions}
-    found = {o.key: o.result.summary["optimum"] for o in outcomes
-             if o.analysis == "desirability" and o.result is not None and o.key in conditions}
-    return found or None
+        if o.result is None or o.result.optimum is None:
+            continue
+        name = o.analysis
+        found = {}
+        for p in outcomes:
+            if p.analysis != name or p.result is None or p.result.optimum is None:
+                continue
+            if p.key in ("all", "pooled"):
+                return {c: dict(p.result.optimum.settings) for c in conditions}
+            if p.key in conditions:
+                found[p.key] = dict(p.result.optimum.settings)
+        return found or None
+    return None
 
 
 def validation_points(spec: AnalysisSpec, exp: Experiment, optimum, conditions):
-    """condition -> [(label, settings)]; 'optimum' needs a desirability result."""
+    """condition -> [(label, settings)]; 'optimum' needs an analysis that yielded one."""
     out = {c: [] for c in conditions}
     for k, p in enumerate(spec.at):
         if p == "optimum":

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import FusionStereoError
+from ..plugin.errors import FusionStereoError
 from .schema import Experiment, Study, StudyError, canonical
 
 
@@ -37,36 +37,28 @@ def _digest(obj) -> str:
     return hashlib.sha1(canonical(obj).encode()).hexdigest()[:16]
 
 
-def run_identity(study: Study, method: dict, pair: str, condition: str, seed: int) -> tuple[str, str]:
-    """(run id, group id): the group holds runs that share segmentation and scores."""
+def run_identity(study: Study, method: dict, pair: str, condition: str, seed: int,
+                 registry) -> tuple[str, str]:
+    """(run id, group id): the group holds runs that share work (for the fusion matcher, the
+    segmentation and the scores), as the matcher's ``shared_work`` says."""
     base = {"dataset": study.dataset, "pair": pair, "condition": condition, "seed": seed,
             "thresholds": study.thresholds}
     if condition in study.condition_specs:
         base["condition_spec"] = study.condition_specs[condition]
     rid = _digest({**base, "matcher": method["plugin"], "params": method["params"]})
-    if method["plugin"] == "fusion":
-        p = method["params"]
-        upstream = {k: p.get(k) for k in ("support", "segmenter", "costs")}
-        return rid, _digest({**base, "upstream": upstream})
-    return rid, rid
+    shared = getattr(registry.get("matcher", method["plugin"]), "shared_work", None)
+    upstream = shared(method["params"]) if shared is not None else None
+    if upstream is None:
+        return rid, rid
+    return rid, _digest({**base, "matcher": method["plugin"], "upstream": upstream})
 
 
-class _Checker:
-    """Validates each distinct bound method once (instantiating every stage)."""
+def bind(study: Study, exp: Experiment, values: dict, registry, label: str) -> tuple[dict, dict]:
+    """(method parameters with the factor values set, the values as they will run).
 
-    def __init__(self, study, reg):
-        self.study, self.reg, self.seen = study, reg, {}
-
-    def __call__(self, params, run):
-        from .schema import _check_method
-        key = canonical(params)
-        if key not in self.seen:
-            _check_method(dict(self.study.method, params=params), self.study.path, self.reg, run)
-            self.seen[key] = True
-
-
-def bind(study: Study, exp: Experiment, values: dict) -> tuple[dict, dict]:
-    """(method parameters with the factor values set, the values as they will run)."""
+    Each stage a factor lands in is validated here, once per run; an error names the run
+    (``label``) and its values.
+    """
     params = study.method["params"]
     actual = {}
     for f in exp.factors:
@@ -75,6 +67,12 @@ def bind(study: Study, exp: Experiment, values: dict) -> tuple[dict, dict]:
         v = v if f.categorical else float(v)
         actual[f.name] = b.coerce(v)
         params = b.apply(params, v)
+    try:
+        for f in exp.factors:
+            exp.bindings[f.name].validate(params, registry)
+    except FusionStereoError as exc:
+        raise StudyError(f"{study.path}: experiment {exp.name!r} {label} ({_describe(values)}): "
+                         f"{exc}") from None
     return params, actual
 
 
@@ -83,26 +81,25 @@ def _describe(values: dict) -> str:
 
 
 def expand_runs(study: Study, exp: Experiment, rows: list[dict], phase: str, kinds: list[str],
-                coded: list[dict], checker, keep_rows=(), conditions=None) -> list[Run]:
+                coded: list[dict], registry, keep_rows=(), conditions=None) -> list[Run]:
     runs = []
     conditions = conditions or study.conditions
     for r, (values, kind, cod) in enumerate(zip(rows, kinds, coded), start=1):
-        params, actual = bind(study, exp, values)
         label = "run" if phase == "design" else "validation point"
-        checker(params, f"experiment {exp.name!r} {label} {r} ({_describe(values)})")
+        params, actual = bind(study, exp, values, registry, f"{label} {r}")
         for cond in conditions:
             for pair in study.pairs:
                 for rep in range(exp.seeds):
                     seed = study.seed + rep
                     method = {"plugin": study.method["plugin"], "params": params}
-                    rid, gid = run_identity(study, method, pair, cond, seed)
+                    rid, gid = run_identity(study, method, pair, cond, seed, registry)
                     runs.append(Run(rid, exp.name, phase, r, kind, actual, cod, cond, pair, rep, seed,
                                     method, keep_map=(phase == "validation" or r in keep_rows),
                                     group=gid))
     return runs
 
 
-def design_runs(study: Study, exp: Experiment, checker) -> list[Run]:
+def design_runs(study: Study, exp: Experiment, registry) -> list[Run]:
     try:
         table = exp.design.build(exp.factors, seed=study.seed)
     except FusionStereoError as exc:
@@ -112,14 +109,13 @@ def design_runs(study: Study, exp: Experiment, checker) -> list[Run]:
     names = [f.name for f in exp.factors]
     coded = [{n: float(table.coded[i, j]) for j, n in enumerate(names)} for i in range(len(table))]
     centre = [i + 1 for i in range(len(table)) if np.allclose(table.coded[i], 0)]
-    return expand_runs(study, exp, table.natural, "design", list(table.kinds), coded, checker,
+    return expand_runs(study, exp, table.natural, "design", list(table.kinds), coded, registry,
                        keep_rows=centre[:1] or [1])
 
 
 def all_design_runs(study: Study, reg) -> dict[str, list[Run]]:
     """Every experiment's design runs, validated (a run out of a parameter's range is refused)."""
-    checker = _Checker(study, reg)
-    return {e.name: design_runs(study, e, checker) for e in study.experiments}
+    return {e.name: design_runs(study, e, reg) for e in study.experiments}
 
 
 def validation_runs(study: Study, exp: Experiment, points: list[dict], reg, conditions=None) -> list[Run]:
@@ -129,4 +125,4 @@ def validation_runs(study: Study, exp: Experiment, points: list[dict], reg, cond
                                float(f.to_coded(float(p[f.name]))))
                       for f in exp.factors})
     return expand_runs(study, exp, points, "validation", ["validation"] * len(points), coded,
-                       _Checker(study, reg), conditions=conditions)
+                       reg, conditions=conditions)

@@ -9,8 +9,11 @@ from pathlib import Path
 
 import pandas as pd
 
-from ..io import atomic_path
-from ..io import jsonable as _clean
+from ..matching.compare import views_figure
+from ..matching.conditions import apply_condition
+from ..matching.io import atomic_path, safe_name
+from ..matching.io import jsonable as _clean
+from .worker import decode_map
 
 
 def _img(path) -> str:
@@ -48,9 +51,6 @@ def runs_table(state) -> pd.DataFrame:
 
 def _views(state, out: Path, reg) -> dict[str, str]:
     """Per pair, the paper's Figure 3: left view, right view and disparity map per condition."""
-    from ..compare import views_figure
-    from ..condition import apply_condition
-    from .worker import decode_map
     study = state.study
     spec = dict(study.dataset)
     dataset = reg.create("dataset", spec.pop("plugin"), spec, "data.dataset")
@@ -81,7 +81,6 @@ def _views(state, out: Path, reg) -> dict[str, str]:
 
 
 def write_report(state, out: Path, reg, summary) -> Path:
-    from .runner import _safe
     study = state.study
     tables_dir = out / "tables"
     payload = {"study": {"name": study.name, "seed": study.seed, "file": str(study.path),
@@ -119,7 +118,7 @@ def write_report(state, out: Path, reg, summary) -> Path:
                 wide = design.pivot_table(index=["row", "kind"] + cols, columns="condition", values=resp,
                                           aggfunc="mean").reset_index()
                 wide.columns = [str(c).replace("factor:", "") for c in wide.columns]
-                _write_csv(wide, tables_dir / f"{_safe(exp.name)}__design.csv")
+                _write_csv(wide, tables_dir / f"{safe_name(exp.name)}__design.csv")
                 parts.append(f"<h3>Runs ({html.escape(resp)}, mean over pairs and seeds)</h3>" + _table(wide))
                 ej["design"] = _clean(wide.to_dict(orient="records"))
         for o in state.outcomes.get(exp.name, []) + state.validation_outcomes.get(exp.name, []):
@@ -141,51 +140,28 @@ def write_report(state, out: Path, reg, summary) -> Path:
     return path
 
 
-def _summary_html(state, tables_dir, payload) -> str:
-    """One screen of what the study found: optima, fits per condition, validation."""
-    taguchi, fits, optima, valid = [], [], [], []
+def summary_tables(state) -> dict[str, tuple[str, pd.DataFrame]]:
+    """name -> (title, rows) of every summary table the analyses contributed, rows of all
+    experiments and scopes together, each with its experiment and scope first."""
+    merged: dict[str, tuple[str, list]] = {}
     for exp in state.study.experiments:
-        for o in state.outcomes.get(exp.name, []):
+        for o in state.outcomes.get(exp.name, []) + state.validation_outcomes.get(exp.name, []):
             if o.result is None:
                 continue
-            summ = o.result.summary
-            if o.analysis == "taguchi-sn":
-                opt = summ["optimum"]
-                taguchi.append({"experiment": exp.name, "scope": o.key,
-                                "response": ", ".join(o.responses), **opt["levels"],
-                                "predicted S/N (dB)": opt["predicted_sn"],
-                                "predicted mean": opt["predicted_mean"]})
-            elif o.analysis == "rsm":
-                for resp, r in summ.items():
-                    st = r.get("stationary") or {}
-                    fits.append({"experiment": exp.name, "scope": o.key, "response": resp,
-                                 **{k: r["fit"].get(k) for k in ("R2", "R2_adj", "R2_pred", "S")},
-                                 "stationary point": st.get("kind"), "inside region": st.get("inside_region"),
-                                 **{f"at {k}": v for k, v in (st.get("natural") or {}).items()}})
-            elif o.analysis == "desirability":
-                optima.append({"experiment": exp.name, "scope": o.key, **summ["optimum"], "D": summ["D"],
-                               **{f"d {k}": v for k, v in summ["d"].items()}})
-        for o in state.validation_outcomes.get(exp.name, []):
-            if o.result is not None:
-                for name, t in o.result.tables.items():
-                    t = t.copy()
-                    t.insert(0, "condition", o.key)
-                    t.insert(0, "experiment", exp.name)
-                    valid.append(t)
+            for name, table in o.result.summary_tables.items():
+                title, rows = merged.setdefault(name, (table.title, []))
+                rows += [{"experiment": exp.name, "scope": o.key, **row} for row in table.rows]
+    return {name: (title, pd.DataFrame(rows)) for name, (title, rows) in merged.items() if rows}
+
+
+def _summary_html(state, tables_dir, payload) -> str:
+    """One screen of what the study found, from the summary tables the analyses declare."""
     parts = ["<h2>Summary</h2>"]
-    for title, rows, fname in (("Optimum (desirability)", optima, "summary_optimum"),
-                               ("Taguchi optimum levels", taguchi, "summary_taguchi"),
-                               ("Response-surface fits", fits, "summary_rsm")):
-        if rows:
-            df = pd.DataFrame(rows)
-            _write_csv(df, tables_dir / f"{fname}.csv")
-            payload.setdefault("summary_tables", {})[fname] = _clean(df.to_dict(orient="records"))
-            parts.append(f"<h3>{title}</h3>" + _table(df))
-    if valid:
-        df = pd.concat(valid, ignore_index=True)
-        _write_csv(df, tables_dir / "summary_validation.csv")
-        payload.setdefault("summary_tables", {})["summary_validation"] = _clean(df.to_dict(orient="records"))
-        parts.append("<h3>Validation: predicted against observed</h3>" + _table(df))
+    for name, (title, df) in summary_tables(state).items():
+        fname = f"summary_{name}"
+        _write_csv(df, tables_dir / f"{fname}.csv")
+        payload.setdefault("summary_tables", {})[fname] = _clean(df.to_dict(orient="records"))
+        parts.append(f"<h3>{html.escape(title)}</h3>" + _table(df))
     return "".join(parts)
 
 
@@ -201,7 +177,6 @@ def _plugin_set(study, reg) -> str:
 
 
 def _outcome_html(o, tables_dir, ej) -> str:
-    from .runner import _safe
     title = f"{o.analysis} ({o.scope}{'' if o.key in ('all', 'pooled') else ': ' + o.key})"
     parts = [f"<h3>{html.escape(title)}</h3>"]
     entry = {"analysis": o.analysis, "scope": o.scope, "key": o.key, "notes": o.notes, "error": o.error}
@@ -218,7 +193,7 @@ def _outcome_html(o, tables_dir, ej) -> str:
         parts.append(f"<details><summary>summary</summary><pre>{html.escape(json.dumps(summ, indent=1))}</pre></details>")
         for name, t in res.tables.items():
             t = t.reset_index() if not isinstance(t.index, pd.RangeIndex) else t
-            _write_csv(t, tables_dir / f"{_safe(o.experiment)}__{_safe(o.key)}__{o.analysis}__{name}.csv")
+            _write_csv(t, tables_dir / f"{safe_name(o.experiment)}__{safe_name(o.key)}__{o.analysis}__{name}.csv")
             entry["tables"][name] = _clean(t.to_dict(orient="records"))
             parts.append(f"<h4>{html.escape(name)}</h4>" + _table(t))
         parts += [_img(p) for p in res.figures.values() if p]

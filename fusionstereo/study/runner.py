@@ -10,18 +10,29 @@ import json
 import os
 import shutil
 import time
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import FusionStereoError
-from .analysis import (Outcome, long_frame, optimum_of, run_analysis, scoped_tables,
-                       validation_points)
-from .executor import cores
+from ..kinds.executor import cores
+from ..matching.io import safe_name
+from ..plugin.errors import FusionStereoError
+from ..plugin.registry import get_registry
+from .analysis import (
+    Outcome,
+    long_frame,
+    optimum_of,
+    run_analysis,
+    scoped_tables,
+    validation_points,
+)
 from .expand import Run, all_design_runs, validation_runs
 from .progress import Progress
+from .report import write_report
 from .schema import Study, parse_study, read_study
 from .store import NAME as STORE_NAME
 from .store import Store
+from .worker import run_group
 
 
 @dataclass
@@ -104,7 +115,6 @@ def _tasks(study: Study, runs: list[Run], cache: dict, threads: int) -> list[dic
 
 def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Path, cache_on: bool,
             quiet: bool, label: str) -> None:
-    from .worker import run_group
     done = store.done_ids()
     distinct = {r.id: r for r in runs}
     pending = [r for r in distinct.values() if r.id not in done]
@@ -147,10 +157,10 @@ def analyse(state: StudyState, store: Store, out: Path, reg) -> None:
         long = long_frame(exp, state.design[exp.name], state.results)
         outcomes = []
         for spec in exp.analyses:
-            if spec.plugin == "validation":
+            if spec.validates:
                 continue
             for key, table, cols, specs in scoped_tables(exp, spec, long, study.conditions):
-                fig_dir = out / "figures" / _safe(exp.name) / _safe(key) / spec.plugin
+                fig_dir = out / "figures" / safe_name(exp.name) / safe_name(key) / spec.plugin
                 outcomes.append(run_analysis(spec, exp, key, table, cols, specs, fig_dir, reg, study.seed))
         state.outcomes[exp.name] = outcomes
 
@@ -159,10 +169,10 @@ def plan_validation(state: StudyState, reg) -> list[Run]:
     study = state.study
     runs = []
     for exp in study.experiments:
-        optimum = optimum_of(state.outcomes.get(exp.name, []), exp, study.conditions)
+        optimum = optimum_of(state.outcomes.get(exp.name, []), study.conditions)
         exp_runs = []
         for spec in exp.analyses:
-            if spec.plugin != "validation":
+            if not spec.validates:
                 continue
             points = validation_points(spec, exp, optimum, study.conditions)
             for cond, pts in points.items():
@@ -185,11 +195,11 @@ def analyse_validation(state: StudyState, out: Path, reg) -> None:
     for exp in study.experiments:
         outcomes = []
         vruns = state.validation.get(exp.name, [])
-        spec = next((a for a in exp.analyses if a.plugin == "validation"), None)
+        spec = next((a for a in exp.analyses if a.validates), None)
         if spec is None:
             continue
         if not vruns:
-            outcomes.append(Outcome(exp.name, "validation", spec.scope, "all",
+            outcomes.append(Outcome(exp.name, spec.plugin, spec.scope, "all",
                                     error="no validation settings (was the optimum found?)"))
             state.validation_outcomes[exp.name] = outcomes
             continue
@@ -202,22 +212,18 @@ def analyse_validation(state: StudyState, out: Path, reg) -> None:
             obs = vlong[vlong["condition"].isin(conds)]
             pts = obs.groupby(["row"] + names, sort=True)[list(spec.responses)].mean().reset_index()
             if pts.empty:
-                outcomes.append(Outcome(exp.name, "validation", spec.scope, key,
+                outcomes.append(Outcome(exp.name, spec.plugin, spec.scope, key,
                                         error="no validation run finished"))
                 continue
             labels = state.vlabels.get((exp.name, conds[0]), [])
-            fig_dir = out / "figures" / _safe(exp.name) / _safe(key) / "validation"
+            fig_dir = out / "figures" / safe_name(exp.name) / safe_name(key) / spec.plugin
             pts.insert(0, "setting", [labels[k - 1] if k - 1 < len(labels) else f"point {k}"
                                       for k in pts["row"]])
             o = run_analysis(spec, exp, key, long[long["condition"].isin(conds)], list(spec.responses),
                              {r: exp.responses[r] for r in spec.responses}, fig_dir, reg, study.seed,
-                             extra={"points": pts.drop(columns=["row"]).to_dict(orient="records")})
+                             points=pts.drop(columns=["row"]).to_dict(orient="records"))
             outcomes.append(o)
         state.validation_outcomes[exp.name] = outcomes
-
-
-def _safe(text: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in str(text))
 
 
 def load_state(study: Study, reg) -> StudyState:
@@ -227,7 +233,6 @@ def load_state(study: Study, reg) -> StudyState:
 def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
               executor: str | None = None, workers: int | None = None, cache: bool = True,
               report: bool = True) -> Summary:
-    from ..registry import get_registry
     reg = reg or get_registry()
     t0 = time.perf_counter()
     out = Path(out)
@@ -250,7 +255,6 @@ def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
         summary = _analyse_all(state, store, out, reg, lambda vruns: execute(
             state, vruns, store, ex, out, cache, quiet, "validation"))
         if report:
-            from .report import write_report
             summary.report = write_report(state, out, reg, summary)
     finally:
         store.close()
@@ -262,7 +266,6 @@ def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
 
 def report_only(out, reg=None) -> Summary:
     """Rebuild tables and report.html from the store of a study folder."""
-    from ..registry import get_registry
     reg = reg or get_registry()
     t0 = time.perf_counter()
     out = Path(out)
@@ -272,11 +275,9 @@ def report_only(out, reg=None) -> Summary:
     try:
         text = store.get_meta("study_text")
         spath = Path(store.get_meta("study_path", str(out / "study.toml")))
-        import tomllib
         study = parse_study(tomllib.loads(text), spath, text, reg)
         state = load_state(study, reg)
         summary = _analyse_all(state, store, out, reg)
-        from .report import write_report
         summary.report = write_report(state, out, reg, summary)
     finally:
         store.close()
@@ -320,7 +321,11 @@ def _summary(state: StudyState, out: Path) -> Summary:
                                           "scope": o.key, "error": o.error})
     for exp, outcomes in state.outcomes.items():
         for o in outcomes:
-            if o.analysis == "desirability" and o.result is not None:
-                s.optimum[f"{exp} ({o.key})"] = {"settings": o.result.summary["optimum"],
-                                                 "D": o.result.summary["D"]}
+            opt = o.result.optimum if o.result is not None else None
+            if opt is not None:
+                # the first analysis of an experiment that yields an optimum is the one
+                # validation uses; a later one of the same scope is in its own summary table
+                s.optimum.setdefault(f"{exp} ({o.key})", {
+                    "analysis": o.analysis, "settings": opt.settings, "predicted": opt.predicted,
+                    "score": opt.score, "score_name": opt.score_name})
     return s

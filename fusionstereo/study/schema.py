@@ -12,10 +12,10 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import FusionStereoError
-from ..params import did_you_mean
-from ..pipeline import KEYS as PIPELINE_KEYS
-from ..pipeline import _split
+from ..matching.pipeline import KEYS as PIPELINE_KEYS
+from ..plugin.errors import FusionStereoError
+from ..plugin.params import did_you_mean
+from ..plugin.registry import split_table
 from ..stats.factors import Factor, make_factor
 from .binding import Binding, bind_path
 
@@ -62,7 +62,9 @@ class AnalysisSpec:
     scope: str
     responses: list[str]
     params: dict
-    at: list | None = None          # validation: "optimum" and/or settings
+    at: list | None = None          # an analysis that validates: "optimum" and/or settings
+    validates: bool = False         # the plugin checks predictions at the settings of ``at``
+    yields_optimum: bool = False    # the plugin's results carry an optimum
 
 
 @dataclass
@@ -124,7 +126,7 @@ def _plugin_table(value, path, where, registry, kind):
         _fail(path, where, f"expected a table, got {type(value).__name__} {value!r}")
     if isinstance(value, dict) and not isinstance(value.get("plugin"), str):
         _fail(path, where, f"expected 'plugin' (a {kind} name); known: {', '.join(registry.names(kind))}")
-    name, params = _split(value, where)
+    name, params = split_table(value, where)
     try:
         obj = registry.create(kind, name, params, where)
     except FusionStereoError as exc:
@@ -136,7 +138,7 @@ def read_study(path, registry=None) -> Study:
     """Parse and validate a study file; raises StudyError (one line) on the first problem."""
     import tomllib
 
-    from ..registry import get_registry
+    from ..plugin.registry import get_registry
     reg = registry or get_registry()
     path = Path(path)
     try:
@@ -246,7 +248,7 @@ def _condition_table(t, path, where, reg) -> dict:
 
 
 def _conditions(data, path, reg) -> tuple[list[str], dict]:
-    from ..condition import SETS, parse_name
+    from ..matching.conditions import SETS, parse_name
     spec = data.get("conditions", ["11-11"])
     ref = data.get("reference", {"exposure": 1, "illumination": 1})
     if isinstance(ref, str):
@@ -283,17 +285,13 @@ def _conditions(data, path, reg) -> tuple[list[str], dict]:
     return out, specs
 
 
-def _check_method(method, path, reg, run: str = ""):
-    """Instantiate the matcher (and, for the fusion pipeline, every stage) to validate it;
-    ``run`` names the design run whose bound values are checked."""
-    where = method["section"]
+def _check_method(method, path, reg) -> None:
+    """Validate the matcher's parameters (for the fusion matcher, every stage of the pipeline)
+    without building it."""
     try:
-        m = reg.create("matcher", method["plugin"], method["params"], where)
-        if hasattr(m, "pipeline"):
-            m.pipeline(registry=reg, where=where)
+        reg.resolve("matcher", method["plugin"], method["params"], method["section"])
     except FusionStereoError as exc:
-        raise StudyError(f"{path}: {run + ': ' if run else ''}{exc}") from None
-    return m
+        raise StudyError(f"{path}: {exc}") from None
 
 
 def _experiment(e, i, path, reg, method) -> Experiment:
@@ -334,12 +332,14 @@ def _experiment(e, i, path, reg, method) -> Experiment:
         _fail(path, f"{where}.analyses", "expected a list of analysis names or tables")
     analyses = [_analysis(a, j, path, f"{where}.analyses", reg, factors, responses)
                 for j, a in enumerate(e.get("analyses", []))]
-    plugins = [a.plugin for a in analyses]
-    if plugins.count("validation") > 1:
-        _fail(path, f"{where}.analyses", "one validation analysis per experiment (list every setting in its 'at')")
-    if any(a.at and "optimum" in a.at for a in analyses) and "desirability" not in plugins:
-        _fail(path, f"{where}.analyses", "validation at \"optimum\" needs a desirability analysis in the "
-              "same experiment")
+    checking = [a.plugin for a in analyses if a.validates]
+    if len(checking) > 1:
+        _fail(path, f"{where}.analyses", f"one analysis that validates per experiment ({', '.join(checking)}); "
+              "list every setting in its 'at'")
+    if any(a.at and "optimum" in a.at for a in analyses) and not any(a.yields_optimum for a in analyses):
+        yielding = [i.name for i in reg.all("analysis") if getattr(i.obj, "yields_optimum", False)]
+        _fail(path, f"{where}.analyses", "validation at \"optimum\" needs a " + " or a ".join(yielding)
+              + " analysis in the same experiment (an analysis that yields an optimum)")
     return Experiment(name, d_name, design, factors, bindings, responses, seeds, analyses)
 
 
@@ -391,7 +391,12 @@ def _analysis(a, j, path, where, reg, factors, responses) -> AnalysisSpec:
     if not isinstance(name, str):
         _fail(path, w, f"expected 'plugin'; known analyses: {', '.join(reg.names('analysis'))}")
     w = f"{where}[{j}] ({name})"
-    scope = a.get("scope", "across-conditions" if name == "desirability" else "per-condition")
+    try:
+        cls = reg.get("analysis", name)
+    except FusionStereoError as exc:
+        raise StudyError(f"{path}: {w}: {exc}") from None
+    validates = bool(getattr(cls, "validates", False))
+    scope = a.get("scope", getattr(cls, "default_scope", "per-condition"))
     if scope not in SCOPES:
         _fail(path, f"{w}.scope", f"{scope!r}{did_you_mean(str(scope), list(SCOPES))}; scopes: {', '.join(SCOPES)}")
     rs = a.get("responses", list(responses))
@@ -402,9 +407,9 @@ def _analysis(a, j, path, where, reg, factors, responses) -> AnalysisSpec:
             _fail(path, f"{w}.responses", f"no response {r!r}{did_you_mean(str(r), list(responses))};"
                   f" responses: {', '.join(responses)}")
     at = a.get("at")
-    if name == "validation":
+    if validates:
         if at is None:
-            _fail(path, w, "validation needs at = [\"optimum\", {factor = value, ...}, ...]")
+            _fail(path, w, f"{name} needs at = [\"optimum\", {{factor = value, ...}}, ...]")
         if not isinstance(at, list) or not at:
             _fail(path, f"{w}.at", "expected a list of \"optimum\" and settings tables")
         names = [f.name for f in factors]
@@ -421,16 +426,14 @@ def _analysis(a, j, path, where, reg, factors, responses) -> AnalysisSpec:
             for fn in p:
                 if fn not in names and fn != "label":
                     _fail(path, f"{w}.at[{k}].{fn}", f"not a factor{did_you_mean(fn, names)}; factors: {', '.join(names)}")
-        params.setdefault("points", [])   # filled with observations by the runner
     elif at is not None:
-        _fail(path, f"{w}.at", "only the validation analysis takes 'at'")
-    if name == "desirability":
-        params.setdefault("goals", {})    # filled from the responses by the runner
+        _fail(path, f"{w}.at", f"only an analysis that validates takes 'at'; {name} does not")
     try:
-        reg.create("analysis", name, params, w)
+        reg.resolve("analysis", name, params, w)
     except FusionStereoError as exc:
         raise StudyError(f"{path}: {exc}") from None
-    return AnalysisSpec(name, scope, rs, params, at)
+    return AnalysisSpec(name, scope, rs, params, at, validates=validates,
+                        yields_optimum=bool(getattr(cls, "yields_optimum", False)))
 
 
 def canonical(obj) -> str:

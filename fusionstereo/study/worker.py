@@ -19,7 +19,7 @@ _pairs: OrderedDict = OrderedDict()
 
 
 def _cache(spec):
-    from ..cache import StageCache
+    from ..matching.cache import StageCache
     key = (spec.get("enabled", True), spec.get("folder"))
     if key not in _caches:
         _caches[key] = StageCache(max_bytes=1 << 30, folder=spec.get("folder"),
@@ -28,7 +28,7 @@ def _cache(spec):
 
 
 def _pair(task, reg):
-    from ..condition import apply_condition
+    from ..matching.conditions import apply_condition
     from .schema import canonical
     key = canonical([task["dataset"], task["pair"], task["condition"], task.get("condition_spec"),
                      task["seed"]])
@@ -55,8 +55,8 @@ def decode_map(blob: bytes) -> np.ndarray:
 
 def run_group(task: dict) -> list[dict]:
     """Run every run of ``task``; one result dict per run, in order."""
-    from ..metrics import evaluate_pair
-    from ..registry import get_registry
+    from ..matching.metrics import evaluate_pair
+    from ..plugin.registry import get_registry
     if task.get("threads"):
         os.environ["FUSIONSTEREO_THREADS"] = str(task["threads"])
     reg = get_registry()

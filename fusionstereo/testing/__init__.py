@@ -5,9 +5,17 @@
 
 Installed as a pytest plugin too: the ``fusionstereo_check`` fixture runs these checks.
 """
-from .checks import (CheckReport, check_cost, check_design, check_plugin, check_rulebase,
-                     check_segmenter)
+from .checks import (
+                     CheckReport,
+                     check_cost,
+                     check_design,
+                     check_installed,
+                     check_plugin,
+                     check_rulebase,
+                     check_segmenter,
+)
 from .strategies import radiometric_transforms, stereo_pairs, textured_images
 
 __all__ = ["CheckReport", "check_cost", "check_segmenter", "check_rulebase", "check_design",
-           "check_plugin", "textured_images", "stereo_pairs", "radiometric_transforms"]
+           "check_plugin", "check_installed", "textured_images", "stereo_pairs",
+           "radiometric_transforms"]

@@ -12,8 +12,10 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ..types import Segmentation, Support
-from .strategies import radiometric_transforms, stereo_pairs
+from ..matching.types import Segmentation, Support
+from ..plugin.errors import FusionStereoError
+from ..stats.factors import make_factor
+from .strategies import radiometric_transforms, stereo_pairs, textured_images
 
 
 @dataclass
@@ -147,7 +149,6 @@ def check_cost(cost, examples: int = 200) -> CheckReport:
 
 def check_segmenter(segmenter, examples: int = 20) -> CheckReport:
     """Labels of the image's shape, 0..n-1, about the asked count (within a factor 2)."""
-    from .strategies import textured_images
     report = CheckReport(getattr(segmenter, "name", "?"), "segmenter")
 
     def contract(img):
@@ -189,7 +190,6 @@ def check_rulebase(rulebase, examples: int = 100) -> CheckReport:
 
 def check_design(design, examples: int = 20) -> CheckReport:
     """Runs come in coded and natural units that map onto each other, with a kind each."""
-    from ..stats.factors import make_factor
     report = CheckReport(getattr(design, "name", "?"), "design")
 
     def contract(seed):
@@ -208,12 +208,35 @@ def check_design(design, examples: int = 20) -> CheckReport:
     return report
 
 
+CHECKS = {"cost": check_cost, "segmenter": check_segmenter, "rulebase": check_rulebase,
+          "design": check_design}
+
+
 def check_plugin(kind: str, plugin, examples: int | None = None) -> CheckReport:
     """The contract check of a plugin instance of ``kind`` (cost, segmenter, rulebase, design)."""
-    fns = {"cost": check_cost, "segmenter": check_segmenter, "rulebase": check_rulebase,
-           "design": check_design}
+    fns = CHECKS
     if kind not in fns:
         report = CheckReport(getattr(plugin, "name", "?"), kind)
         report.results.append(CheckResult("no contract check for this kind", True))
         return report
     return fns[kind](plugin) if examples is None else fns[kind](plugin, examples)
+
+
+# the kit's generated images are 40 x 64 pixels: a segmenter is checked at a count they can hold
+KIT_PARAMS = {"segmenter": {"n_segments": 40}}
+
+
+def check_installed(info, examples: int | None = None, registry=None):
+    """The contract check of an installed plugin (a registry ``PluginInfo``).
+
+    Returns the CheckReport; None when its kind has no check; a string saying why it was
+    skipped when it cannot be made with the kit's parameters (a required parameter).
+    """
+    if info.kind not in CHECKS:
+        return None
+    params = {k: v for k, v in KIT_PARAMS.get(info.kind, {}).items() if k in info.parameters}
+    try:
+        plugin = registry.create(info.kind, info.name, params)
+    except FusionStereoError as exc:
+        return f"needs parameters ({exc})"
+    return check_plugin(info.kind, plugin, examples)

@@ -1,11 +1,7 @@
 """Example plugins: the log-zncc cost and the shadow condition."""
 import numpy as np
 
-from fusionstereo import hookimpl
-from fusionstereo.condition import Condition, decode, encode, quantise
-from fusionstereo.cost import TermCost
-from fusionstereo.params import Param
-from fusionstereo.support import grey
+from fusionstereo import Condition, Param, TermCost, decode, encode, grey, hookimpl, quantise
 
 
 class LogZNCC(TermCost):

@@ -1,0 +1,65 @@
+"""``fusionstereo run STUDY --out DIR`` and ``fusionstereo report DIR``."""
+from __future__ import annotations
+
+import json
+import sys
+
+
+def _print_summary(s, stream=None) -> None:
+    stream = stream or sys.stdout
+    print(f"runs: {s.runs} distinct, {s.computed} computed, {s.reused} reused, {s.failed} failed"
+          f"  ({s.seconds:.1f} s)", file=stream)
+    for name, opt in s.optimum.items():
+        settings = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                             for k, v in opt["settings"].items())
+        score = f"  ({opt['score_name']} = {opt['score']:.3f})" if opt.get("score") is not None else ""
+        print(f"optimum of {name}, {opt['analysis']}: {settings}{score}", file=stream)
+    for f in s.failures[:5]:
+        print(f"failed: {f['experiment']} {f['condition']} {f['pair']} {f['factors']}: {f['error']}",
+              file=stream)
+    if len(s.failures) > 5:
+        print(f"... and {len(s.failures) - 5} more failures (see the report)", file=stream)
+    for a in s.analysis_errors[:5]:
+        print(f"analysis failed: {a['experiment']} {a['analysis']} ({a['scope']}): {a['error']}", file=stream)
+    if len(s.analysis_errors) > 5:
+        print(f"... and {len(s.analysis_errors) - 5} more analysis failures (see the report)", file=stream)
+    if s.report:
+        print(f"report: {s.report}", file=stream)
+
+
+def cmd_run(args) -> int:
+    from ..study import run_study  # deferred: the study stack loads pandas and statsmodels
+    s = run_study(args.study, args.out, force=args.force, quiet=args.quiet, executor=args.executor,
+                  workers=args.workers, cache=not args.no_cache)
+    if args.json:
+        print(json.dumps({"runs": s.runs, "computed": s.computed, "reused": s.reused,
+                          "failed": s.failed, "seconds": s.seconds, "optimum": s.optimum,
+                          "report": str(s.report), "failures": s.failures,
+                          "analysis_errors": s.analysis_errors}, default=str))
+    elif not args.quiet or s.failed or s.analysis_errors:
+        _print_summary(s)
+    return 1 if s.failed or s.analysis_errors else 0
+
+
+def cmd_report(args) -> int:
+    from ..study import report_only  # deferred, likewise
+    s = report_only(args.folder)
+    _print_summary(s)
+    return 1 if s.failed or s.analysis_errors else 0
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("run", help="run a study file: designed runs, analyses, validation, report")
+    p.add_argument("study", help="study file (TOML), see docs/study-files.md")
+    p.add_argument("--out", required=True, help="output folder (resumed when it holds this study)")
+    p.add_argument("--force", action="store_true",
+                   help="start afresh when the study changed finished runs (the old store is kept)")
+    p.add_argument("--executor", help="override the study's executor: serial, processes, dask")
+    p.add_argument("--workers", type=int, help="worker processes (processes, dask)")
+    p.add_argument("--no-cache", action="store_true", help="turn the stage cache off")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_run)
+    r = sub.add_parser("report", help="rebuild report.html and tables/ from a study folder's store")
+    r.add_argument("folder", help="the --out folder of a study")
+    r.set_defaults(func=cmd_report)

@@ -1,0 +1,49 @@
+"""Tables of inputs and outputs of a fuzzy system as CSV: one column per variable."""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from ..matching.io import atomic_path
+from .system import FuzzyError, FuzzySystem
+
+
+def _numeric(row) -> bool:
+    try:
+        [float(c) for c in row]
+        return True
+    except ValueError:
+        return False
+
+
+def read_inputs(path, n_inputs: int) -> np.ndarray:
+    """A CSV of inputs (an optional header row, then one column per input) -> N x n_inputs."""
+    path = Path(path)
+    if not path.is_file():
+        raise FuzzyError(f"{path}: no such file")
+    rows = list(csv.reader(path.read_text().splitlines()))
+    rows = [r for r in rows if r and any(c.strip() for c in r)]
+    if rows and not _numeric(rows[0]):
+        rows = rows[1:]
+    data = []
+    for k, r in enumerate(rows, 1):
+        if len(r) != n_inputs:
+            raise FuzzyError(f"{path}: row {k} has {len(r)} columns; the rule base takes {n_inputs} inputs")
+        try:
+            data.append([float(c) for c in r])
+        except ValueError:
+            raise FuzzyError(f"{path}: row {k}: non-numeric value in {r}") from None
+    return np.array(data, float).reshape(-1, n_inputs)
+
+
+def write_outputs(path, system: FuzzySystem, outputs) -> None:
+    """Outputs (one array per output variable) as a CSV with a header row of their names."""
+    ys = outputs if isinstance(outputs, tuple) else (outputs,)
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow([v.name for v in system.outputs])
+            for row in zip(*ys):
+                w.writerow([repr(float(v)) for v in row])

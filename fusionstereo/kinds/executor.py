@@ -1,0 +1,31 @@
+"""The executor contract: where a study's tasks run.
+
+``submit_all(fn, tasks)`` yields ``(index, result)`` pairs as tasks finish, in any order;
+``result`` is ``fn(tasks[index])`` or the exception that escaped it (a worker that died, a
+lost connection), which the runner records against every run of that task.
+``n_workers`` says how many tasks run at once (for progress and for threads per task).
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable, ClassVar, Iterator
+
+from ..plugin.base import Plugin
+
+
+def cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+class Executor(Plugin):
+    kind: ClassVar[str] = "executor"
+
+    @property
+    def n_workers(self) -> int:
+        return 1
+
+    def submit_all(self, fn: Callable, tasks: list) -> Iterator[tuple[int, object]]:
+        raise NotImplementedError

@@ -1,0 +1,203 @@
+"""Matching from Python: a pair from a dataset or from files, a matcher from a name, a TOML file
+and overrides, and one call that matches two images.
+
+    from fusionstereo import load_pair, make_matcher
+    pair = load_pair(dataset="motorcycle", condition="11-20")
+    matcher = make_matcher(config="configs/paper-fuzzy.toml", overrides={"fuser.weight": 0.7})
+    result = matcher.match(pair)             # DisparityMap: .values (H x W, NaN unknown), .timings
+
+The command line's ``match`` and ``compare`` are these functions.
+"""
+from __future__ import annotations
+
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from ..plugin.errors import FusionStereoError, InputError, ParameterError
+from ..plugin.registry import Registry, get_registry
+from .conditions import apply_named
+from .io import read_disparity, read_image
+from .metrics import evaluate_pair
+from .pipeline import KEYS, Pipeline
+from .types import DisparityMap, StereoPair
+
+
+def read_toml(path: str | Path) -> dict:
+    """A TOML file as a dict; a missing file or a syntax error is a one-line error."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise FusionStereoError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise FusionStereoError(f"{path}: is a folder; a TOML file is expected") from None
+    except UnicodeDecodeError:
+        raise FusionStereoError(f"{path}: not a text file; a TOML file is expected") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise FusionStereoError(f"{path}: invalid TOML: {exc}") from None
+
+
+def load_config(path: str | Path) -> dict:
+    """A pipeline table from TOML: the file's ``[pipeline]`` table, or the whole file."""
+    data = read_toml(path)
+    return data.get("pipeline", data)
+
+
+def matcher_from_file(path: str | Path, name: str | None = None) -> tuple[str, dict]:
+    """(matcher plugin name, parameters) that a TOML file describes: a ``[matcher]`` table
+    (``plugin`` and parameters) or a ``[pipeline]`` table for the ``fusion`` matcher (then
+    ``name`` must be None or fusion)."""
+    data = read_toml(path)
+    if "matcher" in data:
+        table = dict(data["matcher"])
+        return table.pop("plugin", name), table
+    if "pipeline" in data:
+        if name not in (None, "fusion"):
+            raise ParameterError(f"{path}: a [pipeline] table is for the 'fusion' matcher, not {name!r}")
+        params = {k: None for k in KEYS}
+        params.update(data["pipeline"])
+        return "fusion", params
+    raise ParameterError(f"{path}: expected a [pipeline] or a [matcher] table")
+
+
+def set_path(params: dict, path: str, value) -> None:
+    """Set ``params[a][b]... = value`` for a dotted ``path`` ``a.b...``, making tables on the way."""
+    node = params
+    parts = path.split(".")
+    for part in parts[:-1]:
+        if not isinstance(node.get(part), dict):
+            node[part] = {}
+        node = node[part]
+    node[parts[-1]] = value
+
+
+def make_matcher(name: str | None = None, config: str | Path | None = None,
+                 overrides: dict | None = None, registry: Registry | None = None):
+    """A matcher plugin, ready to ``match(pair)``.
+
+    Parameters
+    ----------
+    name : str, optional
+        A matcher plugin (default ``fusion``), or ``fusion:PRESET`` for one of the fusion
+        matcher's presets (``paper-fuzzy``, ``single-census`` ...).
+    config : path, optional
+        A TOML file with a ``[pipeline]`` table (for ``fusion``) or a ``[matcher]`` table.
+    overrides : dict, optional
+        ``{dotted path: value}`` set on the parameters, e.g. ``{"fuser.weight": 0.3}`` or
+        ``{"costs": {"sad": {}}}``. Without ``config`` they apply to the default pipeline.
+    """
+    reg = registry or get_registry()
+    params: dict = {}
+    preset = None
+    if name and ":" in name:
+        name, preset = name.split(":", 1)
+    if config is not None:
+        name, params = matcher_from_file(config, name)
+    name = name or "fusion"
+    cls = reg.get("matcher", name)
+    if preset is not None:
+        if not hasattr(cls, "preset"):
+            raise ParameterError(f"matcher {name!r} has no presets")
+        params = {k: None for k in KEYS}
+        params.update(cls.preset(preset))
+    elif overrides and config is None and hasattr(cls, "default_pipeline"):
+        params = {k: None for k in KEYS}
+        params.update(cls.default_pipeline())
+    for path, value in (overrides or {}).items():
+        set_path(params, path, value)
+    label = f"{name}:{preset}" if preset else name
+    return reg.create("matcher", name, params, f"matcher {label!r}")
+
+
+def open_dataset(name: str, params: dict | None = None, registry: Registry | None = None):
+    """A dataset plugin by name; an existing folder means the ``middlebury`` dataset on it."""
+    reg = registry or get_registry()
+    params = dict(params or {})
+    if Path(name).is_dir():
+        params.setdefault("path", name)
+        name = "middlebury"
+    return reg.create("dataset", name, params, f"dataset {name!r}")
+
+
+def load_pair(dataset: str | None = None, pair: str | None = None, *, left=None, right=None,
+              disparities: tuple[int, int] | None = None, gt=None, gt_scale: float | None = None,
+              condition: str | None = None, seed: int = 0, dataset_params: dict | None = None,
+              registry: Registry | None = None) -> StereoPair:
+    """A stereo pair from a dataset (``dataset``, ``pair``) or from image files (``left``,
+    ``right``, ``disparities`` and optionally ``gt``), under a named ``condition`` (``11-20``:
+    real variants where the dataset has them, else the condition models).
+
+    ``disparities`` (dmin, dmax) overrides a dataset pair's range. ``gt_scale`` is the value
+    per pixel of a PNG ground truth (default 256 for 16-bit, 1 for 8-bit).
+    """
+    reg = registry or get_registry()
+    if dataset is not None:
+        ds = open_dataset(dataset, dataset_params, reg)
+        out = ds.load(pair)
+        if disparities is not None:
+            out.disparities = tuple(disparities)
+        if condition:
+            out = apply_named(out, condition, reg, seed=seed, dataset=ds, pair_id=pair)
+        return out
+    if left is None or right is None:
+        raise InputError("match: give LEFT and RIGHT image paths, or --dataset NAME")
+    if disparities is None:
+        raise InputError("match: --disparities MIN:MAX is required with image paths")
+    left_img, right_img = read_image(left), read_image(right)
+    truth = read_disparity(gt, gt_scale) if gt is not None else None
+    if truth is not None and truth.shape != left_img.shape[:2]:
+        raise InputError(f"{gt}: ground truth is {truth.shape[1]} x {truth.shape[0]}, the "
+                         f"images {left_img.shape[1]} x {left_img.shape[0]}")
+    out = StereoPair(left_img, right_img, tuple(disparities), gt=truth, name=Path(left).stem)
+    if condition:
+        out = apply_named(out, condition, reg, seed=seed)
+    return out
+
+
+def match_report(pair: StereoPair, matcher, result: DisparityMap, seconds: float) -> dict:
+    """What one match gives: the pair, the matcher, time, density and, with ground truth, the
+    metrics of :func:`fusionstereo.matching.metrics.evaluate_pair` (bad0.5..bad4, avgerr, rms,
+    and ``nonocc_*``)."""
+    report = {"pair": pair.name, "matcher": matcher.name,
+              "disparities": list(pair.disparities), "seconds": seconds,
+              "density": 100.0 * result.density,
+              "timings": {k: round(v, 4) for k, v in result.timings.items()}}
+    if result.extras.get("n_segments") is not None:
+        report["segments"] = result.extras["n_segments"]
+    if pair.gt is not None:
+        report.update(evaluate_pair(result.values, pair))
+    return report
+
+
+def match(left, right, disparities, config=None, registry=None, cache=None, seed=0) -> DisparityMap:
+    """Match ``left`` against ``right`` over ``disparities`` (dmin, dmax) with a pipeline.
+
+    Parameters
+    ----------
+    left, right : ndarray
+        H x W or H x W x 3 float images in [0, 1]; left pixel x matches right pixel x - d.
+    disparities : (int, int)
+        The inclusive search range.
+    config : dict or path, optional
+        A pipeline table, a TOML file holding one, or None for the ``fusion`` matcher's
+        default pipeline (the best shipped).
+
+    Returns
+    -------
+    DisparityMap
+        ``values`` H x W float32 pixels, NaN unknown; ``timings`` seconds per stage.
+    """
+    reg = registry or get_registry()
+    if config is None:
+        config = reg.get("matcher", "fusion").default_pipeline()
+    elif isinstance(config, (str, Path)):
+        config = load_config(config)
+    pair = StereoPair(np.asarray(left, np.float32), np.asarray(right, np.float32),
+                      tuple(disparities))
+    t = time.perf_counter()
+    out = Pipeline(config, reg, cache, seed=seed).run(pair)
+    out.timings["total"] = time.perf_counter() - t
+    return out

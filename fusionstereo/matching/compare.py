@@ -1,0 +1,158 @@
+"""Every method on every pair under every condition, in one table, with figures.
+
+A method is a matcher plugin name (``opencv-sgbm``), ``fusion:PRESET`` (a preset of the
+fusion matcher, e.g. ``fusion:paper-fuzzy`` or ``fusion:single-census``) or a path to a TOML
+file with a ``[pipeline]`` or ``[matcher]`` table. Scores reuse the stage cache, so methods
+that share a segmentation and costs compute them once per pair and condition.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..plugin.errors import ParameterError
+from .api import make_matcher
+from .conditions import apply_named, condition_names
+from .io import atomic_path, save_figure
+from .metrics import evaluate_pair
+
+
+def make_method(spec: str, registry):
+    """A matcher from a method spec: a matcher name, ``fusion:PRESET`` or a ``.toml`` file."""
+    if spec.endswith(".toml"):
+        return make_matcher(config=spec, registry=registry)
+    return make_matcher(spec, registry=registry)
+
+
+def default_methods(registry) -> list[str]:
+    """Every other matcher, each installed cost alone (one disparity per segment), the fusion
+    matcher's presets, and the fusion matcher's default."""
+    others = [m for m in registry.names("matcher") if m != "fusion"]
+    fusion = registry.get("matcher", "fusion")
+    presets = [p for p in getattr(fusion, "preset_names", lambda: [])() if p != "best"]
+    singles = [f"fusion:single-{c}" for c in registry.names("cost")]
+    return others + singles + [f"fusion:{p}" for p in presets] + ["fusion"]
+
+
+def run_compare(dataset, pair_ids, conditions, methods, out: Path, registry, seed=0,
+                figure_method=None, quiet=False):
+    import pandas as pd  # deferred: pandas is slow to import and only compare needs it
+    names = condition_names(conditions)
+    matchers = {m: make_method(m, registry) for m in methods}
+    figure_method = figure_method or methods[-1]
+    if figure_method not in matchers:
+        raise ParameterError(f"--figure-method {figure_method!r} is not among the methods")
+    out.mkdir(parents=True, exist_ok=True)
+    rows, maps, ranges = [], {}, {}
+    total, done, t0 = len(pair_ids) * len(names) * len(methods), 0, time.perf_counter()
+    for pid in pair_ids:
+        base = dataset.load(pid)
+        ranges[pid] = base.disparities
+        for cond in names:
+            pair = apply_named(base, cond, registry, seed=seed, dataset=dataset, pair_id=pid)
+            maps.setdefault(pid, {})[cond] = {"right": pair.right, "left": pair.left, "gt": pair.gt}
+            for m, matcher in matchers.items():
+                t = time.perf_counter()
+                disp = matcher.match(pair).values
+                dt = time.perf_counter() - t
+                e = evaluate_pair(disp, pair)
+                rows.append({"pair": pid, "condition": cond, "method": m, "bad1": e["bad1"],
+                             "bad2": e["bad2"], "density": e["density"], "avgerr": e.get("avgerr"),
+                             "nonocc_bad1": e.get("nonocc_bad1"), "seconds": dt})
+                if m == figure_method:
+                    maps[pid][cond]["disp"] = disp
+                done += 1
+                if not quiet:
+                    eta = (time.perf_counter() - t0) / done * (total - done)
+                    sys.stderr.write(f"\r[{done}/{total}] {pid} {cond} {m:<28} bad1 {e['bad1']:5.1f}"
+                                     f"  eta {eta:5.0f} s ")
+                    sys.stderr.flush()
+    if not quiet:
+        sys.stderr.write("\n")
+    df = pd.DataFrame(rows)
+    with atomic_path(out / "comparison.csv") as tmp:
+        df.to_csv(tmp, index=False)
+    md = markdown_table(df)
+    with atomic_path(out / "comparison.md") as tmp:
+        Path(tmp).write_text(md)
+    figures = {"error_vs_condition": error_plot(df, out / "error_vs_condition.png")}
+    for pid in pair_ids:
+        figures[f"views_{pid}"] = views_figure(pid, maps[pid], names, figure_method,
+                                               ranges[pid], out / f"views_{pid}.png")
+    return df, md, figures
+
+
+def markdown_table(df) -> str:
+    piv = df.pivot_table(index="method", columns=["pair", "condition"], values="bad1", sort=False)
+    order = list(dict.fromkeys(df["method"]))
+    piv = piv.loc[order]
+    lines = ["bad1 (% of ground-truth pixels with error > 1 px or no result)", ""]
+    cols = list(piv.columns)
+    lines.append("| method | " + " | ".join(f"{p} {c}" for p, c in cols) + " | mean | worst |")
+    lines.append("|---" * (len(cols) + 3) + "|")
+    for m, row in piv.iterrows():
+        lines.append(f"| {m} | " + " | ".join(f"{v:.1f}" for v in row) +
+                     f" | {row.mean():.1f} | {row.max():.1f} |")
+    summary = df.groupby("method", sort=False)[["bad1", "bad2", "density", "seconds"]].mean()
+    lines += ["", "| method | mean bad1 | mean bad2 | mean density | mean seconds |", "|---|---|---|---|---|"]
+    for m, r in summary.iterrows():
+        lines.append(f"| {m} | {r.bad1:.2f} | {r.bad2:.2f} | {r.density:.1f} | {r.seconds:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plt():
+    # deferred: matplotlib costs half a second to import and only the figures need it
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def error_plot(df, path):
+    plt = _plt()
+    pairs = list(dict.fromkeys(df["pair"]))
+    fig, axes = plt.subplots(1, len(pairs) + 1, figsize=(4.2 * (len(pairs) + 1), 4), sharey=True, squeeze=False)
+    for ax, pid in zip(axes[0], pairs + ["mean over pairs"]):
+        sub = df if pid == "mean over pairs" else df[df["pair"] == pid]
+        methods = list(dict.fromkeys(df["method"]))
+        colours = plt.cm.tab20(np.linspace(0, 1, 20))
+        for k, m in enumerate(methods):
+            s = sub[sub["method"] == m].groupby("condition", sort=False)["bad1"].mean()
+            ax.plot(s.index, s.to_numpy(), "os^vD"[k % 5] + "-", label=m, lw=1.2, ms=3,
+                    color=colours[(2 * k) % 20 if k < 10 else (2 * k + 1) % 20])
+        ax.set_title(pid)
+        ax.set_xlabel("condition (left E I - right E I)")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("bad1 (%)")
+    axes[0][-1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=100)
+
+
+def views_figure(pid, per_cond, names, method, disparities, path):
+    """As the paper's Figure 3: the left view, the right view under each condition, and the
+    method's disparity map for each."""
+    plt = _plt()
+    n = len(names)
+    fig, axes = plt.subplots(2, n + 1, figsize=(2.6 * (n + 1), 4.6))
+    first = per_cond[names[0]]
+    axes[0][0].imshow(np.clip(first["left"], 0, 1), cmap=None if first["left"].ndim == 3 else "gray")
+    axes[0][0].set_title("left view", fontsize=8)
+    if first["gt"] is not None:
+        axes[1][0].imshow(np.ma.masked_invalid(first["gt"]), cmap="turbo", vmin=disparities[0], vmax=disparities[1])
+        axes[1][0].set_title("ground truth", fontsize=8)
+    for k, c in enumerate(names, 1):
+        v = per_cond[c]
+        axes[0][k].imshow(np.clip(v["right"], 0, 1), cmap=None if v["right"].ndim == 3 else "gray")
+        axes[0][k].set_title(f"right view, {c}", fontsize=8)
+        if "disp" in v:
+            axes[1][k].imshow(np.ma.masked_invalid(v["disp"]), cmap="turbo", vmin=disparities[0], vmax=disparities[1])
+            axes[1][k].set_title(f"disparity, {c}", fontsize=8)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    fig.suptitle(f"{pid}: views and disparity maps ({method})", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=100)

@@ -1,0 +1,168 @@
+"""One match: condition -> segment -> score (each cost) -> fuse -> select -> refine.
+
+A pipeline is described by a table (the ``[pipeline]`` table of a study or config file)::
+
+    support   = { mode = "segments" | "pixels", radius = 4, bounded = true, min_overlap = 0.5 }
+    segmenter = { plugin = "...", ...parameters }          # optional in pixel mode
+    costs     = { name = { plugin = "...", ...parameters } } # plugin defaults to the name
+    fuser     = { plugin = "...", ... }                      # optional: each cost its own input
+    selector  = { plugin = "...", ... }                      # default: argmax
+    refiners  = [ { plugin = "...", ... }, ... ]             # applied in order
+
+Segmentations and scores go through the stage cache, keyed by plugin, parameters and inputs,
+so pipelines that differ only after scoring reuse them.
+"""
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+
+from ..kinds.refiner import RefineContext
+from ..plugin.errors import ParameterError
+from ..plugin.params import Param, did_you_mean, resolve
+from ..plugin.registry import Registry, get_registry, split_table
+from .cache import StageCache, default_cache, make_key
+from .types import DisparityMap, StereoPair, Support, array_key
+
+SUPPORT_PARAMS = {
+    "mode": Param(str, "segments", "'segments': one score per segment; 'pixels': a window "
+                  "around each pixel", choices=("segments", "pixels")),
+    "radius": Param(int, 4, "pixel mode: window radius (side 2 r + 1)", min=0, max=64),
+    "bounded": Param(bool, True, "pixel mode: cut the window to the pixel's segment"),
+    "min_overlap": Param(float, 0.5, "least fraction of a region inside the right image for "
+                         "its score to be defined", min=0.0, max=1.0),
+}
+KEYS = ("support", "segmenter", "costs", "fuser", "selector", "refiners")
+
+
+def validate_pipeline(config: dict, registry: Registry, where: str = "pipeline") -> dict:
+    """Check a pipeline table without instantiating a stage.
+
+    Returns the table resolved: ``support`` as values, each stage as ``(plugin name, parameter
+    values)`` with defaults filled in (``segmenter``, ``fuser`` None when absent; ``costs`` a
+    dict by label; ``refiners`` a list). Raises ParameterError or PluginNotFound naming the
+    key path (``pipeline.costs.census.window_height``).
+    """
+    if not isinstance(config, dict):
+        raise ParameterError(f"{where}: expected a table, got {type(config).__name__}")
+    for key in config:
+        if key not in KEYS:
+            raise ParameterError(f"{where}: unknown key {key!r}{did_you_mean(key, KEYS)};"
+                                 f" keys: {', '.join(KEYS)}")
+
+    def stage(kind, table, at):
+        name, params = split_table(table, at)
+        return name, registry.resolve(kind, name, params, at)[1]
+
+    out = {"support": resolve(SUPPORT_PARAMS, dict(config.get("support") or {}), f"{where}.support")}
+    seg = config.get("segmenter")
+    out["segmenter"] = None if seg is None else stage("segmenter", seg, f"{where}.segmenter")
+    if out["support"]["mode"] == "segments" and out["segmenter"] is None:
+        raise ParameterError(f"{where}: support mode 'segments' needs a segmenter")
+    costs = config.get("costs")
+    if not isinstance(costs, dict) or not costs:
+        raise ParameterError(f"{where}.costs: expected a table of one or more costs")
+    out["costs"] = {}
+    for label, table in costs.items():
+        table = dict(table or {}) if isinstance(table, dict) else table
+        if isinstance(table, dict):
+            table.setdefault("plugin", label)
+        out["costs"][label] = stage("cost", table, f"{where}.costs.{label}")
+    fuser = config.get("fuser")
+    out["fuser"] = None if fuser is None else stage("fuser", fuser, f"{where}.fuser")
+    out["selector"] = stage("selector", config.get("selector") or {"plugin": "argmax"},
+                            f"{where}.selector")
+    refiners = config.get("refiners") or []
+    if not isinstance(refiners, list):
+        raise ParameterError(f"{where}.refiners: expected a list of tables")
+    out["refiners"] = [stage("refiner", t, f"{where}.refiners[{i}]") for i, t in enumerate(refiners)]
+    return out
+
+
+class Pipeline:
+    """A validated pipeline; ``run(pair)`` returns a DisparityMap with per-stage timings."""
+
+    def __init__(self, config: dict, registry: Registry | None = None,
+                 cache: StageCache | None = None, where: str = "pipeline", seed: int = 0):
+        self.registry = registry or get_registry()
+        self.cache = cache if cache is not None else default_cache()
+        self.seed = seed
+        self.config = copy.deepcopy(config)
+        spec = validate_pipeline(config, self.registry, where)
+        reg = self.registry
+
+        def build(kind, named):
+            name, values = named
+            obj = reg.info(kind, name).obj
+            return obj(**values) if isinstance(obj, type) else obj
+
+        self.support = spec["support"]
+        self.segmenter = None if spec["segmenter"] is None else build("segmenter", spec["segmenter"])
+        self.costs = {label: build("cost", named) for label, named in spec["costs"].items()}
+        self.fuser = None if spec["fuser"] is None else build("fuser", spec["fuser"])
+        self.selector = build("selector", spec["selector"])
+        self.refiners = [build("refiner", named) for named in spec["refiners"]]
+
+    # -- stages -----------------------------------------------------------------------
+    def segment(self, image: np.ndarray):
+        if self.segmenter is None:
+            return None
+        key = make_key(self.segmenter.cache_token(), array_key(image))
+        seg = self.cache.get_or_compute("segment", key, lambda: self.segmenter.segment(image))
+        seg.key = key
+        return seg
+
+    def score(self, pair: StereoPair, support: Support) -> dict:
+        out = {}
+        for label, cost in self.costs.items():
+            key = make_key(cost.cache_token(), pair.key, support.token())
+            out[label] = self.cache.get_or_compute(
+                "score", key,
+                lambda c=cost: c.score(pair.left, pair.right, pair.disparities, support))
+        return out
+
+    def run(self, pair: StereoPair, refine: bool = True) -> DisparityMap:
+        pair.validate()
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+
+        def lap(stage):
+            nonlocal t0
+            t = time.perf_counter()
+            timings[stage] = timings.get(stage, 0.0) + t - t0
+            t0 = t
+
+        seg = self.segment(pair.left)
+        lap("segment")
+        support = Support(segmentation=seg, **self.support)
+        scores = self.score(pair, support)
+        lap("score")
+        if self.fuser is not None:
+            inputs = self.fuser.fuse(scores)
+        else:
+            inputs = {k: s.values for k, s in scores.items()}
+        lap("fuse")
+        ds = np.arange(pair.disparities[0], pair.disparities[1] + 1)
+        best, extras = self.selector.select(inputs, ds)
+        disp = (best[seg.labels] if support.mode == "segments" else best).astype(np.float32)
+        lap("select")
+        if refine and self.refiners:
+            right_cache = {}
+
+            def right_disparity():
+                if "d" not in right_cache:
+                    flipped = StereoPair(np.ascontiguousarray(pair.right[:, ::-1]),
+                                         np.ascontiguousarray(pair.left[:, ::-1]),
+                                         pair.disparities, name=pair.name + "-flipped")
+                    right_cache["d"] = self.run(flipped, refine=False).values[:, ::-1].copy()
+                return right_cache["d"]
+
+            ctx = RefineContext(pair, seg, right_disparity, seed=self.seed,
+                                extras={"scores": scores, "inputs": inputs})
+            for r in self.refiners:
+                disp = r.refine(disp, ctx).astype(np.float32)
+                lap(f"refine:{r.name}")
+        extras.update(segmentation=seg, n_segments=None if seg is None else seg.n)
+        return DisparityMap(disp, timings, extras)

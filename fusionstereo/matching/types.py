@@ -1,0 +1,166 @@
+"""Data passed between stages. Images are float32 in [0, 1], H x W or H x W x 3."""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..plugin.errors import InputError
+
+
+def array_key(*arrays: np.ndarray | None) -> str:
+    """A content hash of arrays (shape, dtype and bytes): equal inputs give equal keys."""
+    h = hashlib.sha1()
+    for a in arrays:
+        if a is None:
+            h.update(b"none")
+            continue
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.shape}{a.dtype}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+@dataclass
+class StereoPair:
+    """A rectified pair; the left view is the reference (left x matches right x - d).
+
+    ``disparities`` is the inclusive integer range (dmin, dmax) to search. ``gt`` and
+    ``gt_right`` are ground-truth disparities of the left and right views in pixels, NaN where
+    unknown; ``nonocc`` is a boolean mask of non-occluded left pixels, when known.
+    """
+
+    left: np.ndarray
+    right: np.ndarray
+    disparities: tuple[int, int]
+    gt: np.ndarray | None = None
+    gt_right: np.ndarray | None = None
+    nonocc: np.ndarray | None = None
+    name: str = "pair"
+    _key: str | None = field(default=None, repr=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.left.shape[:2]
+
+    @property
+    def key(self) -> str:
+        if self._key is None:
+            self._key = array_key(self.left, self.right) + f":{self.disparities}"
+        return self._key
+
+    def validate(self) -> "StereoPair":
+        check_image(self.left, "left image")
+        check_image(self.right, "right image")
+        if self.left.shape != self.right.shape:
+            raise InputError(
+                f"left and right images differ in size: {self.left.shape[:2][::-1]} vs "
+                f"{self.right.shape[:2][::-1]} (W x H); a rectified pair of equal size is expected")
+        check_disparities(self.disparities, self.left.shape[1])
+        return self
+
+
+def check_image(img: np.ndarray, what: str) -> None:
+    if not isinstance(img, np.ndarray) or img.ndim not in (2, 3) or (
+            img.ndim == 3 and img.shape[2] not in (1, 3)):
+        shape = getattr(img, "shape", None)
+        raise InputError(f"{what}: expected an H x W or H x W x 3 array, got shape {shape}")
+    if img.shape[0] < 2 or img.shape[1] < 2:
+        raise InputError(f"{what}: image of size {img.shape[:2]} is too small")
+    if not np.isfinite(img).all():
+        bad = int((~np.isfinite(img)).sum())
+        raise InputError(f"{what}: {bad} NaN or inf pixel values; finite values in [0, 1] expected")
+
+
+def check_disparities(disparities, width: int) -> tuple[int, int]:
+    try:
+        dmin, dmax = (int(v) for v in disparities)
+    except (TypeError, ValueError):
+        raise InputError(f"disparity range {disparities!r}: expected two integers MIN:MAX") from None
+    if dmax < dmin:
+        raise InputError(f"disparity range {dmin}:{dmax} is empty; MIN <= MAX expected")
+    if dmax - dmin + 1 > width or abs(dmin) >= width or abs(dmax) >= width:
+        raise InputError(
+            f"disparity range {dmin}:{dmax} is wider than the image ({width} pixels)")
+    return dmin, dmax
+
+
+def to_float_image(img: np.ndarray) -> np.ndarray:
+    """uint8/uint16/float image -> float32 in [0, 1] (H x W or H x W x 3)."""
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = img[..., :3]
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    if img.dtype == np.uint8:
+        return img.astype(np.float32) / 255.0
+    if img.dtype == np.uint16:
+        return img.astype(np.float32) / 65535.0
+    return np.asarray(img, dtype=np.float32)
+
+
+@dataclass
+class Segmentation:
+    """Labels 0..n-1 of the left image, shape H x W, int32."""
+
+    labels: np.ndarray
+    n: int
+    key: str = ""
+
+    @classmethod
+    def from_labels(cls, labels: np.ndarray, key: str = "") -> "Segmentation":
+        # Relabel to 0..n-1 so aggregation arrays are dense.
+        _, inverse = np.unique(labels, return_inverse=True)
+        labels = inverse.reshape(labels.shape).astype(np.int32)
+        return cls(labels, int(labels.max()) + 1 if labels.size else 0, key)
+
+
+@dataclass
+class Support:
+    """Where a cost aggregates.
+
+    ``mode='segments'``: one score per segment and disparity (values shape D x S).
+    ``mode='pixels'``: one score per pixel from a (2 radius + 1)^2 window around it, cut to the
+    pixel's own segment when ``bounded`` (values shape D x H x W).
+    A score is NaN when less than ``min_overlap`` of the region lands inside the right image.
+    """
+
+    mode: str = "segments"
+    radius: int = 4
+    bounded: bool = True
+    min_overlap: float = 0.5
+    segmentation: Segmentation | None = None
+
+    def token(self) -> str:
+        seg = self.segmentation.key if self.segmentation is not None else "-"
+        return f"{self.mode}:{self.radius}:{self.bounded}:{self.min_overlap}:{seg}"
+
+
+@dataclass
+class Scores:
+    """Similarities in [0, 1] (1 = best), NaN where not computable.
+
+    ``values`` has shape (D, S) in segment mode or (D, H, W) in pixel mode; ``disparities``
+    holds the D disparities of the first axis.
+    """
+
+    values: np.ndarray
+    disparities: np.ndarray
+    mode: str
+
+    @property
+    def region_shape(self) -> tuple[int, ...]:
+        return self.values.shape[1:]
+
+
+@dataclass
+class DisparityMap:
+    """Left-view disparities in pixels, H x W float32, NaN where unknown."""
+
+    values: np.ndarray
+    timings: dict[str, float] = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def density(self) -> float:
+        return float(np.isfinite(self.values).mean())

@@ -1,0 +1,1 @@
+"""The plugin kernel: hookspecs, the registry, the plugin base class, parameters, errors."""

@@ -1,0 +1,259 @@
+"""Built-in analyses: Taguchi S/N, main effects, response surface, desirability, validation.
+
+Each takes a table of results (a pandas DataFrame: factor columns in natural units and
+response columns), the factors and the responses, and returns tables, figures and a summary.
+"""
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from fusionstereo import (
+    Analysis,
+    AnalysisResult,
+    InputError,
+    Optimum,
+    Param,
+    SummaryTable,
+    hookimpl,
+)
+from fusionstereo.stats import desirability as DS
+from fusionstereo.stats import plots, sn
+from fusionstereo.stats.rsm import ORDERS, fit_rsm
+
+
+def _fig(out, name):
+    if out is None:
+        return None
+    Path(out).mkdir(parents=True, exist_ok=True)
+    return Path(out) / name
+
+
+SN_KIND = Param(str, "smaller", "S/N ratio: smaller (the better), larger or nominal",
+                choices=sn.KINDS)
+
+
+class TaguchiSN(Analysis):
+    """S/N ratio per run, response tables of means and S/N (Delta, Rank), the optimum levels
+    with the additive model's predictions there, and the Taguchi ANOVA of the S/N."""
+
+    name = "taguchi-sn"
+    yields_optimum = True
+    summary = "S/N ratios, response tables with Delta/Rank, optimum levels, ANOVA with % contribution"
+    parameters = {"kind": SN_KIND,
+                  "terms": Param(list, None, "factors in the predicted response at the optimum "
+                                 "(default: all)", nullable=True)}
+
+    def run(self, data, factors, responses, out=None, context=None):
+        names = [f.name for f in factors]
+        runs = sn.runs_table(data, names, responses, self.kind)
+        res = AnalysisResult()
+        res.tables["sn_runs"] = runs
+        res.tables["response_sn"] = sn.response_table(runs, names, "sn")
+        res.tables["response_means"] = sn.response_table(runs, names, "mean")
+        res.tables["anova_sn"] = sn.taguchi_anova(runs, names, "sn")
+        res.tables["anova_means"] = sn.taguchi_anova(runs, names, "mean")
+        opt = sn.optimum(runs, names, self.terms)
+        res.summary = {"kind": self.kind, "optimum": opt, "runs": len(runs)}
+        label = ", ".join(responses)
+        res.optimum = Optimum(dict(opt["levels"]), {"S/N (dB)": opt["predicted_sn"], label: opt["predicted_mean"]},
+                              opt["predicted_sn"], "S/N (dB)")
+        res.summary_tables["taguchi"] = SummaryTable("Taguchi optimum levels", [
+            {"response": label, **opt["levels"], "predicted S/N (dB)": opt["predicted_sn"],
+             "predicted mean": opt["predicted_mean"]}])
+        return res
+
+
+class MainEffects(Analysis):
+    """Main-effects plots of the means and of the S/N ratios per factor; interaction plots of
+    the means for every factor pair."""
+
+    name = "main-effects"
+    summary = "main-effects plots of means and S/N (PNG), interaction plots for factor pairs"
+    parameters = {"kind": SN_KIND}
+
+    def run(self, data, factors, responses, out=None, context=None):
+        names = [f.name for f in factors]
+        runs = sn.runs_table(data, names, responses, self.kind)
+        res = AnalysisResult()
+        label = "+".join(responses)
+        if out is not None:
+            res.figures["main_effects_means"] = plots.main_effects(
+                runs, names, "mean", f"mean of {label}", _fig(out, "main_effects_means.png"),
+                "main effects: means")
+            res.figures["main_effects_sn"] = plots.main_effects(
+                runs, names, "sn", "S/N (dB)", _fig(out, "main_effects_sn.png"),
+                f"main effects: S/N ({self.kind}-the-better)")
+            if len(names) >= 2:
+                res.figures["interactions"] = plots.interactions(
+                    runs, names, "mean", _fig(out, "interactions.png"), "interactions: means")
+        res.tables["level_means"] = sn.response_table(runs, names, "mean")
+        return res
+
+
+class RSM(Analysis):
+    """Response surface: coefficients in coded and natural units, ANOVA with lack of fit,
+    R^2 / adjusted / predicted, stationary point with canonical analysis, contour and surface
+    plots for every factor pair."""
+
+    name = "rsm"
+    summary = "response-surface model, ANOVA (lack of fit, pure error), stationary point, contour/surface"
+    parameters = {
+        "model": Param(str, "quadratic", "linear, interaction or quadratic", choices=ORDERS),
+        "alpha": Param(float, 0.05, "1 - confidence level of intervals", min=1e-6, max=0.5),
+    }
+
+    def run(self, data, factors, responses, out=None, context=None):
+        res = AnalysisResult()
+        fits = res.summary_tables.setdefault("rsm", SummaryTable("Response-surface fits"))
+        for r in responses:
+            m = fit_rsm(data, factors, r, self.model)
+            pre = f"{r}_" if len(responses) > 1 else ""
+            res.tables[f"{pre}coefficients_coded"] = m.coded
+            res.tables[f"{pre}coefficients_natural"] = m.natural
+            res.tables[f"{pre}anova"] = m.anova
+            res.summary[r] = {"fit": m.fit, "stationary": m.stationary, "notes": m.notes,
+                              "model": self.model}
+            st = m.stationary or {}
+            fits.rows.append({"response": r, **{k: m.fit.get(k) for k in ("R2", "R2_adj", "R2_pred", "S")},
+                              "stationary point": st.get("kind"), "inside region": st.get("inside_region"),
+                              **{f"at {k}": v for k, v in (st.get("natural") or {}).items()}})
+            if out is not None:
+                for i, j in itertools.combinations(range(len(factors)), 2):
+                    a, b = factors[i].name, factors[j].name
+                    c, s = plots.contour_surface(m, factors, i, j, _fig(out, f"{pre}contour_{a}_{b}.png"),
+                                                 _fig(out, f"{pre}surface_{a}_{b}.png"))
+                    res.figures[f"{pre}contour_{a}_{b}"] = c
+                    res.figures[f"{pre}surface_{a}_{b}"] = s
+        return res
+
+
+def _goal(response, spec) -> DS.Goal:
+    spec = dict(spec)
+    goal = spec.pop("goal", None)
+    try:
+        return DS.Goal(response, goal, float(spec.pop("lower")), float(spec.pop("upper")),
+                       target=None if spec.get("target") is None else float(spec.pop("target")),
+                       weight=float(spec.pop("weight", 1.0)), shape=float(spec.pop("shape", 1.0)),
+                       shape_upper=float(spec.pop("shape_upper", 1.0)))
+    except KeyError as exc:
+        raise InputError(f"desirability goal for {response!r}: {exc.args[0]!r} is required") from None
+
+
+class Desirability(Analysis):
+    """Derringer-Suich composite desirability of several responses, each modelled by a
+    response surface; optimum over the design region by a seeded multi-start search."""
+
+    name = "desirability"
+    summary = "Derringer-Suich desirability over fitted surfaces; bounded multi-start optimum"
+    default_scope = "across-conditions"
+    yields_optimum = True
+    parameters = {
+        "goals": Param(dict, None, "response -> {goal, lower, upper, target, weight, shape, "
+                       "shape_upper} (in a study: the responses' goals)", nullable=True),
+        "model": Param(str, "quadratic", "surface fitted to each response", choices=ORDERS),
+        "region": Param(str, "design", "search box: 'design' (the runs' coded extent) or 'cube' [-1, 1]",
+                        choices=("design", "cube")),
+        "seed": Param(int, None, "seed of the multi-start (in a study: the study's seed; else 0)",
+                      nullable=True, min=0),
+    }
+
+    def run(self, data, factors, responses, out=None, context=None):
+        spec = self.goals or (context.goals if context is not None else {})
+        if not spec:
+            raise InputError("desirability: no goals; give goals = {response = {goal = ..., "
+                             "lower = ..., upper = ...}}")
+        seed = self.seed if self.seed is not None else (context.seed if context is not None else 0)
+        goals = [_goal(r, spec[r]) for r in spec]
+        missing = [g.response for g in goals if g.response not in data.columns]
+        if missing:
+            raise InputError(f"desirability: no column {missing[0]!r} for its goal")
+        models = {g.response: fit_rsm(data, factors, g.response, self.model) for g in goals}
+        coded = np.column_stack([f.to_coded(data[f.name].to_numpy(float)) for f in factors])
+        extent = np.abs(coded).max(axis=0) if self.region == "design" else np.ones(len(factors))
+
+        def predict(x):
+            return {r: float(m.predict_coded(x)[0]) for r, m in models.items()}
+
+        def predict_many(X):
+            return {r: m.predict_coded(X) for r, m in models.items()}
+
+        x, D, ds, ys = DS.optimise(predict, goals, [(-e, e) for e in extent], seed=seed,
+                                   predict_many=predict_many)
+        natural = {f.name: float(f.to_natural(v)) for f, v in zip(factors, x)}
+        res = AnalysisResult()
+        res.tables["optimum"] = pd.DataFrame(
+            [{"response": g.response, "goal": g.goal, "lower": g.lower, "target": g.target,
+              "upper": g.upper, "weight": g.weight, "predicted": ys[g.response], "d": ds[g.response]}
+             for g in goals])
+        res.summary = {"optimum": natural, "coded": dict(zip([f.name for f in factors], map(float, x))),
+                       "D": D, "d": ds, "predicted": ys}
+        res.optimum = Optimum(natural, dict(ys), D, "D")
+        res.summary_tables["optimum"] = SummaryTable("Optimum (desirability)", [
+            {**natural, "D": D, **{f"d {k}": v for k, v in ds.items()}}])
+        if out is not None:
+            def Dfun(xx):
+                y = predict(xx)
+                return float(DS.composite(np.array([[g.d(y[g.response])] for g in goals]),
+                                          [g.weight for g in goals])[0])
+            if len(factors) >= 2:
+                res.figures["desirability"] = plots.desirability_plane(
+                    Dfun, factors, 0, 1, x, _fig(out, "desirability.png"), extent)
+            res.figures["profiles"] = plots.profiles(predict, goals, factors, x, extent,
+                                                     _fig(out, "desirability_profiles.png"))
+        return res
+
+
+class Validation(Analysis):
+    """Predicted against observed at chosen settings: the fitted surface's prediction with its
+    prediction interval, the observation, the error in percent and whether it falls inside."""
+
+    name = "validation"
+    summary = "predicted vs observed with prediction intervals and % error, table and plot"
+    validates = True
+    parameters = {
+        "points": Param(list, None, "settings with observed values: [{factor: value, ..., "
+                        "<response>: observed}] (in a study: the validation runs)", nullable=True),
+        "model": Param(str, "quadratic", "surface used for the prediction", choices=ORDERS),
+        "alpha": Param(float, 0.05, "1 - level of the prediction interval", min=1e-6, max=0.5),
+    }
+
+    def run(self, data, factors, responses, out=None, context=None):
+        res = AnalysisResult()
+        points = self.points if self.points is not None else (context.points if context else [])
+        if not points:
+            raise InputError("validation: no points; give points = [{factor = value, ..., "
+                             "response = observed}, ...]")
+        pts = pd.DataFrame(points)
+        rows = res.summary_tables.setdefault("validation", SummaryTable(
+            "Validation: predicted against observed"))
+        for r in responses:
+            for c in [f.name for f in factors] + [r]:
+                if c not in pts.columns:
+                    raise InputError(f"validation: every point needs {c!r}")
+            m = fit_rsm(data, factors, r, self.model)
+            table = m.predict(pts[[f.name for f in factors]], alpha=self.alpha)
+            if "setting" in pts:
+                table.insert(0, "setting", pts["setting"].astype(str).to_numpy())
+            table["observed"] = pts[r].to_numpy(float)
+            table["error_%"] = 100 * (table["observed"] - table["fit"]) / table["observed"].where(
+                table["observed"] != 0)
+            table["inside_pi"] = (table["observed"] >= table["pi_low"]) & (table["observed"] <= table["pi_high"])
+            pre = f"{r}_" if len(responses) > 1 else ""
+            res.tables[f"{pre}validation"] = table
+            rows.rows += table.to_dict(orient="records")
+            res.summary[r] = {"inside": int(table["inside_pi"].sum()), "points": len(table),
+                              "mean_abs_error_%": float(table["error_%"].abs().mean())}
+            if out is not None:
+                res.figures[f"{pre}predicted_vs_observed"] = plots.predicted_vs_observed(
+                    table, r, _fig(out, f"{pre}predicted_vs_observed.png"))
+        return res
+
+
+@hookimpl
+def register_analyses(register):
+    for cls in (TaguchiSN, MainEffects, RSM, Desirability, Validation):
+        register(cls)

@@ -1,0 +1,135 @@
+"""Non-parametric costs: census (Hamming distance of bit strings) and rank (Zabih-Woodfill)."""
+import cv2
+import numpy as np
+from numba import njit, prange
+
+from fusionstereo import Param, ParameterError, TermCost, grey, odd
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def census_codes(img, ry, rx):
+    """Bit i of pixel p is 1 where neighbour i of the (2ry+1)x(2rx+1) window is darker than p.
+
+    Borders replicate the edge pixels. At most 64 neighbours.
+    """
+    H, W = img.shape
+    codes = np.zeros((H, W), np.uint64)
+    for y in prange(H):
+        for x in range(W):
+            c = img[y, x]
+            code = np.uint64(0)
+            bit = np.uint64(0)
+            for dy in range(-ry, ry + 1):
+                yy = min(max(y + dy, 0), H - 1)
+                for dx in range(-rx, rx + 1):
+                    if dy == 0 and dx == 0:
+                        continue
+                    xx = min(max(x + dx, 0), W - 1)
+                    if img[yy, xx] < c:
+                        code |= np.uint64(1) << bit
+                    bit += np.uint64(1)
+            codes[y, x] = code
+    return codes
+
+
+@njit(cache=True, nogil=True)
+def popcount64(v):
+    v = v - ((v >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    v = (v & np.uint64(0x3333333333333333)) + ((v >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (v * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@njit(cache=True, nogil=True)
+def hamming_terms(cl, cr, d, out):
+    H, W = cl.shape
+    x0 = max(0, d)
+    x1 = min(W, W + d)
+    for y in range(H):
+        for x in range(x0, x1):
+            out[0, y, x] = popcount64(cl[y, x] ^ cr[y, x - d])
+
+
+@njit(cache=True, nogil=True)
+def rank_abs_terms(rl, rr, d, out):
+    H, W = rl.shape
+    x0 = max(0, d)
+    x1 = min(W, W + d)
+    for y in range(H):
+        for x in range(x0, x1):
+            out[0, y, x] = abs(rl[y, x] - rr[y, x - d])
+
+
+
+
+WINDOW = {
+    "window_height": Param(int, 7, "census/rank window height in pixels", min=3, max=15, check=odd),
+    "window_width": Param(int, 9, "census/rank window width in pixels", min=3, max=15, check=odd),
+}
+
+
+class Census(TermCost):
+    """Census transform (Zabih & Woodfill 1994) compared by Hamming distance.
+
+    Similarity 1 - mean Hamming distance / number of bits. On grey levels. Invariant to any
+    strictly increasing map of grey levels (it only sees their order).
+    """
+
+    name = "census"
+    summary = "census transform + Hamming distance, 1 - h/bits; order-based (monotonic-invariant)"
+    invariances = frozenset({"bias", "gain", "gamma", "monotonic"})
+    parameters = dict(WINDOW)
+
+    @classmethod
+    def validate_params(cls, params, where, registry):
+        h, w = params["window_height"], params["window_width"]
+        if h * w - 1 > 64:
+            raise ParameterError(f"{where}: window {h}x{w} has {h * w - 1} neighbours; at most 64 "
+                                 "fit in a census code")
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        self.ry, self.rx = self.window_height // 2, self.window_width // 2
+        self.bits = self.window_height * self.window_width - 1
+
+    def features(self, image):
+        return census_codes(grey(image), self.ry, self.rx)
+
+    def terms(self, fl, fr, d, out):
+        hamming_terms(fl, fr, d, out)
+
+    def finish(self, sums, n):
+        return 1.0 - sums[0] / n / self.bits
+
+
+class Rank(TermCost):
+    """Rank transform (Zabih & Woodfill 1994): count of darker window pixels, compared by SAD.
+
+    Similarity 1 - mean |rank_L - rank_R| / (window pixels - 1). Monotonic-invariant.
+    """
+
+    name = "rank"
+    summary = "rank transform + absolute difference; order-based (monotonic-invariant)"
+    invariances = frozenset({"bias", "gain", "gamma", "monotonic"})
+    parameters = dict(WINDOW)
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        self.ry, self.rx = self.window_height // 2, self.window_width // 2
+        self.size = self.window_height * self.window_width - 1
+
+    def features(self, image):
+        g = grey(image)
+        H, W = g.shape
+        pad = cv2.copyMakeBorder(g, self.ry, self.ry, self.rx, self.rx, cv2.BORDER_REPLICATE)
+        rank = np.zeros((H, W), np.float32)
+        for dy in range(2 * self.ry + 1):
+            for dx in range(2 * self.rx + 1):
+                rank += pad[dy:dy + H, dx:dx + W] < g
+        return rank
+
+    def terms(self, fl, fr, d, out):
+        rank_abs_terms(fl, fr, d, out)
+
+    def finish(self, sums, n):
+        return 1.0 - sums[0] / n / self.size

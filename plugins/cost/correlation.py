@@ -1,0 +1,86 @@
+"""Normalised cross-correlation costs (moments of L and R over the region)."""
+import numpy as np
+from numba import njit
+
+from fusionstereo import TermCost
+
+from .features import channels
+
+
+@njit(cache=True, nogil=True)
+def moment_terms(fl, fr, d, out):
+    """out = [L, R, L^2, R^2, L R] of left x against right x - d, all channels summed."""
+    C, H, W = fl.shape
+    x0 = max(0, d)
+    x1 = min(W, W + d)
+    for y in range(H):
+        for x in range(x0, x1):
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            a4 = 0.0
+            for c in range(C):
+                l = fl[c, y, x]
+                r = fr[c, y, x - d]
+                a0 += l
+                a1 += r
+                a2 += l * l
+                a3 += r * r
+                a4 += l * r
+            out[0, y, x] = a0
+            out[1, y, x] = a1
+            out[2, y, x] = a2
+            out[3, y, x] = a3
+            out[4, y, x] = a4
+
+
+class _Moments(TermCost):
+    n_terms = 5
+    parameters = {}
+
+    def features(self, image):
+        return channels(image, "grey")
+
+    def terms(self, fl, fr, d, out):
+        moment_terms(fl, fr, d, out)
+
+
+class NCC(_Moments):
+    """Normalised cross-correlation sum(LR)/sqrt(sum(L^2) sum(R^2)), in [0, 1] for images >= 0.
+
+    Not zero-mean: invariant to a gain on either view, not to a bias. On grey levels (luma).
+    A region that is black in either view scores 0.
+    """
+
+    name = "ncc"
+    summary = "normalised cross-correlation (not zero-mean), gain-invariant; grey levels"
+    invariances = frozenset({"gain"})
+
+    def finish(self, sums, n):
+        s = sums.astype(np.float64)
+        den = np.sqrt(s[2] * s[3])
+        return np.where(den > 1e-12 * n, s[4] / np.maximum(den, 1e-300), 0.0)
+
+
+class ZNCC(_Moments):
+    """Zero-mean normalised cross-correlation z in [-1, 1], mapped to (1 + z) / 2.
+
+    Invariant to bias and gain on either view. A region of one pixel, or flat in either view
+    (variance below 1e-10 per pixel), has no defined correlation and scores 0.5.
+    """
+
+    name = "zncc"
+    summary = "zero-mean normalised cross-correlation as (1+z)/2; bias- and gain-invariant"
+    invariances = frozenset({"bias", "gain"})
+
+    def finish(self, sums, n):
+        s = sums.astype(np.float64)
+        vl = s[2] - s[0] * s[0] / n
+        vr = s[3] - s[1] * s[1] / n
+        cov = s[4] - s[0] * s[1] / n
+        # a single pixel has no correlation: without n < 2 its zero variance would come
+        # out as rounding noise of either sign
+        flat = (n < 2) | (vl <= 1e-10 * n) | (vr <= 1e-10 * n)
+        z = cov / np.sqrt(np.maximum(vl * vr, 1e-300))
+        return np.where(flat, 0.5, 0.5 * (1.0 + np.clip(z, -1.0, 1.0)))

@@ -1,0 +1,120 @@
+"""Normalised mutual information over a region, from its joint histogram at each disparity.
+
+For region s at disparity d, A = bins of the left grey levels, B = bins of the matched right
+grey levels, and the score is I(A;B) / H(A,B) = (H(A) + H(B)) / H(A,B) - 1, i.e.
+Studholme's NMI minus one, which lies in [0, 1]: 0 for independent, 1 for A and B functions
+of each other. It is computed as the mean over the region's pixels of the pointwise mutual
+information log(p(a,b) / (p(a) p(b))) divided by H(A,B). In pixel mode the histograms are
+still those of the pixel's segment (of the whole image without segments), and the pointwise
+terms are averaged over the pixel's window: a local estimate of the same quantity.
+"""
+import numpy as np
+from numba import njit
+
+from fusionstereo import Param, TermCost, grey
+
+
+def quantile_bins(g: np.ndarray, bins: int) -> np.ndarray:
+    """Bin index by rank: equal grey levels share a bin; any increasing map keeps the bins."""
+    flat = g.ravel()
+    ranks = np.searchsorted(np.sort(flat), flat, side="left")
+    return (ranks * bins // flat.size).astype(np.int32).reshape(g.shape)
+
+
+def uniform_bins(g: np.ndarray, bins: int) -> np.ndarray:
+    return np.minimum((g * bins).astype(np.int32), bins - 1).reshape(g.shape)
+
+
+@njit(cache=True, nogil=True)
+def pmi_terms(bl, br, labels, n, d, bins, logtab, joint, out):
+    """out[0] = pointwise MI / H(A,B) of the pixel's region, for left x vs right x - d."""
+    H, W = bl.shape
+    x0 = max(0, d)
+    x1 = min(W, W + d)
+    joint[:] = 0
+    ha = np.zeros((n, bins), np.int32)
+    hb = np.zeros((n, bins), np.int32)
+    cnt = np.zeros(n, np.int64)
+    for y in range(H):
+        for x in range(x0, x1):
+            s = labels[y, x]
+            a = bl[y, x]
+            b = br[y, x - d]
+            joint[s, a * bins + b] += 1
+            ha[s, a] += 1
+            hb[s, b] += 1
+            cnt[s] += 1
+    # pointwise MI, and (the sum over cells of c log c equals the sum over pixels of log c)
+    # the per-region sums that give H(A,B), in one pass
+    slog = np.zeros(n, np.float64)
+    for y in range(H):
+        for x in range(x0, x1):
+            s = labels[y, x]
+            a = bl[y, x]
+            b = br[y, x - d]
+            lc = logtab[joint[s, a * bins + b]]
+            slog[s] += lc
+            out[0, y, x] = lc + logtab[cnt[s]] - logtab[ha[s, a]] - logtab[hb[s, b]]
+    inv = np.zeros(n, np.float64)
+    for s in range(n):
+        if cnt[s] > 0:
+            hab = logtab[cnt[s]] - slog[s] / cnt[s]
+            if hab > 1e-12:
+                inv[s] = 1.0 / hab
+    for y in range(H):
+        for x in range(x0, x1):
+            out[0, y, x] *= inv[labels[y, x]]
+
+
+class NMI(TermCost):
+    """Normalised mutual information I(A;B)/H(A,B) of binned grey levels, in [0, 1].
+
+    ``binning='quantile'`` (default) bins each view by rank, so the score is unchanged by any
+    strictly increasing map of either view's grey levels; ``'uniform'`` bins [0, 1] evenly.
+    A region constant in both views has H(A,B) = 0 and scores 0.
+    """
+
+    name = "nmi"
+    summary = "normalised mutual information I/H(A,B) of a joint histogram; monotonic-invariant"
+    n_terms = 1
+    parameters = {
+        "bins": Param(int, 32, "histogram bins per view", min=2, max=256),
+        "binning": Param(str, "quantile", "'quantile' (by rank) or 'uniform' over [0, 1]",
+                         choices=("quantile", "uniform")),
+    }
+
+    # for the default quantile binning; uniform bins change under any grey-level map
+    invariances = frozenset({"bias", "gain", "gamma", "monotonic"})
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        if self.binning == "uniform":
+            self.invariances = frozenset()
+
+    def features(self, image):
+        g = grey(image)
+        fn = quantile_bins if self.binning == "quantile" else uniform_bins
+        return fn(g, self.bins)
+
+    def score(self, left, right, disparities, support):
+        H, W = left.shape[:2]
+        if support.segmentation is not None:
+            self._labels = np.ascontiguousarray(support.segmentation.labels, np.int32)
+            self._n = support.segmentation.n
+        else:
+            self._labels, self._n = np.zeros((H, W), np.int32), 1
+        self._logtab = np.log(np.maximum(np.arange(H * W + 1, dtype=np.float64), 1.0))
+        # 16-bit counts halve the histograms' cache footprint when every region fits
+        largest = np.bincount(self._labels.ravel()).max()
+        self._count_type = np.uint16 if largest < 65535 else np.int32
+        try:
+            return super().score(left, right, disparities, support)
+        finally:
+            del self._labels, self._logtab, self._count_type
+
+    def terms(self, fl, fr, d, out):
+        joint = np.empty((self._n, self.bins * self.bins), self._count_type)
+        pmi_terms(fl, fr, self._labels, self._n, d, self.bins, self._logtab, joint, out)
+
+    def finish(self, sums, n):
+        return sums[0] / n

@@ -1,0 +1,320 @@
+"""Built-in datasets: Motorcycle (scikit-image), local Middlebury folders, synthetic scenes."""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from fusionstereo import Dataset, InputError, Param, ParameterError, StereoPair, hookimpl
+from fusionstereo.matching.io import read_disparity, read_image
+from fusionstereo.matching.types import to_float_image
+
+
+def _unknown_pair(name: str, pairs: list[str], dataset: str):
+    from fusionstereo.plugin.params import did_you_mean
+    return ParameterError(f"dataset {dataset!r}: no pair {name!r}{did_you_mean(name, pairs)};"
+                          f" pairs: {', '.join(pairs)}")
+
+
+class Motorcycle(Dataset):
+    """Middlebury 2014 Motorcycle as shipped by scikit-image (741 x 500, inf = unknown).
+
+    Disparities 0..63; only the left ground truth ships, so non-occluded pixels come from a
+    z-buffer warp of it.
+    """
+
+    name = "motorcycle"
+    summary = "Middlebury 2014 Motorcycle from scikit-image (no download), disparities 0..63"
+    parameters = {}
+
+    def pairs(self):
+        return ["motorcycle"]
+
+    def load(self, pair_id="motorcycle"):
+        if pair_id not in (None, "motorcycle"):
+            raise _unknown_pair(pair_id, self.pairs(), self.name)
+        from skimage import data
+        left, right, disp = data.stereo_motorcycle()
+        gt = np.where(np.isfinite(disp), disp, np.nan).astype(np.float32)
+        return StereoPair(to_float_image(left), to_float_image(right), (0, 63), gt=gt,
+                          name="motorcycle")
+
+
+LAYOUTS = {
+    "2014": ("im0.png", "im1.png", ("disp0GT.pfm", "disp0.pfm"), ("disp1GT.pfm", "disp1.pfm")),
+    "2005": ("view1.png", "view5.png", ("disp1.png",), ("disp5.png",)),
+    "2001": ("im2.png", "im6.png", ("disp2.png",), ("disp6.png",)),
+}
+
+
+def detect_layout(folder: Path) -> str | None:
+    for layout, (left, right, *_rest) in LAYOUTS.items():
+        if (folder / left).is_file() and (folder / right).is_file():
+            return layout
+    if any(folder.glob("Illum[123]/Exp[012]/view1.png")):
+        return "2005"
+    return None
+
+
+def variant_folder(folder: Path, illumination, exposure) -> Path:
+    """Where the views of a 2005/2006 scene are: Illum<i>/Exp<e>/ when asked for (or when
+    the scene has no views at its root: Illum2/Exp1, the benchmark's setting)."""
+    if illumination is None and exposure is None and (folder / "view1.png").is_file():
+        return folder
+    i = 2 if illumination is None else illumination
+    e = 1 if exposure is None else exposure
+    sub = folder / f"Illum{i}" / f"Exp{e}"
+    if not (sub / "view1.png").is_file():
+        have = sorted(str(p.parent.relative_to(folder)) for p in folder.glob("Illum*/Exp*/view1.png"))
+        raise InputError(f"dataset 'middlebury': {folder.name} has no Illum{i}/Exp{e}/view1.png;"
+                         f" it has: {', '.join(have) or 'no Illum*/Exp* folders'}")
+    return sub
+
+
+def read_calib(path: Path) -> dict[str, str]:
+    out = {}
+    for line in path.read_text().splitlines():
+        if "=" in line:
+            k, v = line.split("=", 1)
+            out[k.strip()] = v.strip()
+    return out
+
+
+class Middlebury(Dataset):
+    """A local Middlebury folder: one scene, or a folder of scene folders.
+
+    Layouts: 2001/2003 (im2/im6/disp2, 8-bit ground truth / ``gt_scale``, default 4),
+    2005/2006 (view1/view5/disp1/disp5, 8-bit ground truth / scale, the scale 1, 2 or 3 taken
+    from the width for full, half and third size unless ``gt_scale`` is given; the views of
+    ``Illum{1,2,3}/Exp{0,1,2}`` subfolders with ``illumination`` and ``exposure``), 2014
+    (im0/im1/disp0GT.pfm or disp0.pfm, ``ndisp`` from calib.txt). Unknown ground truth is 0 in
+    PNG and inf in PFM. The search range is 0 .. ceil(max ground truth) unless calib says.
+    """
+
+    name = "middlebury"
+    summary = "local Middlebury folder (2001/2003, 2005/2006, 2014 layouts)"
+    parameters = {
+        "path": Param(str, None, "folder of one scene or of scene folders", required=True),
+        "gt_scale": Param(float, None, "ground-truth PNG value per pixel of disparity "
+                          "(default: by layout and size)", nullable=True, min=1e-6),
+        "illumination": Param(int, None, "2005/2006: read Illum<i>/ (1, 2 or 3)", nullable=True,
+                              min=1, max=3),
+        "exposure": Param(int, None, "2005/2006: read Exp<e>/ (0, 1 or 2)", nullable=True,
+                          min=0, max=2),
+    }
+
+    def _scenes(self) -> dict[str, Path]:
+        root = Path(self.path).expanduser()
+        if not root.is_dir():
+            raise InputError(f"dataset 'middlebury': {root} is not a folder")
+        if detect_layout(root):
+            return {root.name: root}
+        scenes = {p.name: p for p in sorted(root.iterdir()) if p.is_dir() and detect_layout(p)}
+        if not scenes:
+            raise InputError(
+                f"dataset 'middlebury': {root} holds no scene (view1.png/view5.png, "
+                "im0.png/im1.png or im2.png/im6.png expected)")
+        return scenes
+
+    def pairs(self):
+        return list(self._scenes())
+
+    def load(self, pair_id=None):
+        scenes = self._scenes()
+        if pair_id is None:
+            pair_id = next(iter(scenes))
+        if pair_id not in scenes:
+            raise _unknown_pair(pair_id, list(scenes), self.name)
+        folder = scenes[pair_id]
+        layout = detect_layout(folder)
+        left_name, right_name, gt_names, gtr_names = LAYOUTS[layout]
+        views = folder
+        if layout == "2005":
+            views = variant_folder(folder, self.illumination, self.exposure)
+        left = read_image(views / left_name)
+        right = read_image(views / right_name)
+        scale = self.gt_scale
+        if scale is None and layout == "2005":
+            w = left.shape[1]
+            scale = 1.0 if w > 1000 else (2.0 if w > 550 else 3.0)
+        elif scale is None and layout == "2001":
+            scale = 4.0
+
+        def gt_from(names):
+            for n in names:
+                if (folder / n).is_file():
+                    return read_disparity(folder / n, scale)
+            return None
+
+        gt, gt_right = gt_from(gt_names), gt_from(gtr_names)
+        nonocc = None
+        mask = folder / "mask0nocc.png"
+        if mask.is_file():
+            nonocc = cv2.imread(str(mask), cv2.IMREAD_GRAYSCALE) == 255
+        dmin, dmax = 0, None
+        if layout == "2014" and (folder / "calib.txt").is_file():
+            calib = read_calib(folder / "calib.txt")
+            if "ndisp" in calib:
+                dmax = int(calib["ndisp"]) - 1
+        if dmax is None:
+            if gt is None or not np.isfinite(gt).any():
+                raise InputError(f"dataset 'middlebury': {folder} has no ground truth to bound "
+                                 "the disparity range")
+            dmax = int(math.ceil(float(np.nanmax(gt))))
+        return StereoPair(left, right, (dmin, dmax), gt=gt, gt_right=gt_right, nonocc=nonocc,
+                          name=pair_id)
+
+    def load_variant(self, pair_id, left_levels, right_levels):
+        """Real images for a named condition, where the folder has them, else None.
+
+        2005/2006: view1 from Illum<I+1>/Exp<E> of the left levels, view5 from those of the
+        right levels (Middlebury's Illum1..3 and Exp0..2; (E=1, I=1) is Illum2/Exp1).
+        2014: the left view is im0 at (1, 1) only; the right view is im1 at (1, 1), im1E.png
+        when only its exposure differs, im1L.png when only its lighting differs.
+        """
+        scenes = self._scenes()
+        pair_id = pair_id or next(iter(scenes))
+        if pair_id not in scenes:
+            raise _unknown_pair(pair_id, list(scenes), self.name)
+        folder = scenes[pair_id]
+        layout = detect_layout(folder)
+        base = self.load(pair_id)
+        if layout == "2005" and any(folder.glob("Illum[123]/Exp[012]/view1.png")):
+            (le, li), (re_, ri) = left_levels, right_levels
+            lf = folder / f"Illum{li + 1}" / f"Exp{le}" / "view1.png"
+            rf = folder / f"Illum{ri + 1}" / f"Exp{re_}" / "view5.png"
+            if lf.is_file() and rf.is_file():
+                base.left, base.right = read_image(lf), read_image(rf)
+                base._key = None
+                return base
+            return None
+        if layout == "2014" and tuple(left_levels) == (1, 1):
+            e, i = right_levels
+            name = {(1, 1): "im1.png"}.get((e, i)) or ("im1E.png" if i == 1 else "im1L.png" if e == 1 else None)
+            if name and (folder / name).is_file():
+                base.right = read_image(folder / name)
+                base._key = None
+                return base
+        return None
+
+
+def _texture(rng, h, w, contrast):
+    """Band-limited noise in [0.5 - contrast/2, 0.5 + contrast/2]."""
+    t = np.zeros((h, w), np.float32)
+    for sigma, amp in ((0.8, 1.0), (2.5, 0.8), (7.0, 0.5)):
+        n = rng.standard_normal((h, w)).astype(np.float32)
+        t += amp * cv2.GaussianBlur(n, (0, 0), sigma) * sigma
+    t -= t.min()
+    t /= max(float(t.max()), 1e-6)
+    return (0.5 + contrast * (t - 0.5)).astype(np.float32)
+
+
+class Synthetic(Dataset):
+    """Seeded scenes of textured planes with exact ground truth and occlusions.
+
+    A slanted background plane and ``n_objects`` rectangles or discs in front of it, each a
+    plane d = a x + b y + c (fronto-parallel unless ``slanted``) with its own texture. Both
+    views are rendered from the same surfaces with a z-buffer, so occluded pixels exist and
+    both ground truths are exact. ``integer=True`` gives integer fronto-parallel disparities
+    (an exact shift inside each object). Pair ids are ``seed-<n>``.
+    """
+
+    name = "synthetic"
+    summary = "seeded textured planes with occlusions and exact ground truth"
+    parameters = {
+        "width": Param(int, 160, "image width in pixels", min=16, max=4096),
+        "height": Param(int, 120, "image height in pixels", min=16, max=4096),
+        "max_disparity": Param(int, 16, "largest disparity in pixels", min=1),
+        "n_objects": Param(int, 3, "objects in front of the background", min=0, max=20),
+        "slanted": Param(bool, True, "objects and background may be slanted planes"),
+        "integer": Param(bool, False, "integer fronto-parallel disparities only"),
+        "contrast": Param(float, 0.8, "texture contrast in [0, 1]", min=0.0, max=1.0),
+        "seeds": Param(list, [0], "one pair per seed"),
+        "color": Param(bool, True, "RGB views (else grey)"),
+    }
+
+    def pairs(self):
+        return [f"seed-{s}" for s in self.seeds]
+
+    def load(self, pair_id=None):
+        ids = self.pairs()
+        pair_id = pair_id or ids[0]
+        m = re.fullmatch(r"seed-(\d+)", str(pair_id))
+        if m is None:
+            raise _unknown_pair(str(pair_id), ids, self.name)
+        return self.render(int(m.group(1)))
+
+    def render(self, seed: int) -> StereoPair:
+        rng = np.random.default_rng(seed)
+        W, H, dmax = self.width, self.height, self.max_disparity
+        yy, xx = np.mgrid[0:H, 0:W].astype(np.float64)
+        layers = []
+        base = 0.25 * dmax
+        slant = self.slanted and not self.integer
+        a = rng.uniform(-0.15, 0.15) * dmax / W if slant else 0.0
+        b = rng.uniform(0.0, 0.25) * dmax / H if slant else 0.0
+        c = base if not self.integer else float(round(base))
+        layers.append(dict(plane=(a, b, c), shape=None))
+        for k in range(self.n_objects):
+            d0 = rng.uniform(0.4, 1.0) * dmax
+            cx, cy = rng.uniform(0.15, 0.85) * W, rng.uniform(0.15, 0.85) * H
+            rx, ry = rng.uniform(0.08, 0.22) * W, rng.uniform(0.1, 0.3) * H
+            pa = rng.uniform(-0.05, 0.05) * dmax / W if slant else 0.0
+            pb = rng.uniform(-0.05, 0.05) * dmax / H if slant else 0.0
+            pc = d0 - pa * cx - pb * cy
+            if self.integer:
+                pa, pb, pc = 0.0, 0.0, float(round(d0))
+            layers.append(dict(plane=(pa, pb, pc), shape=(rng.integers(2), cx, cy, rx, ry)))
+        pad = dmax + 4
+        for layer in layers:
+            chans = 3 if self.color else 1
+            layer["tex"] = [_texture(rng, H, W + 2 * pad, self.contrast) for _ in range(chans)]
+            if self.color:
+                tint = rng.uniform(0.6, 1.0, 3)
+                layer["tex"] = [t * tint[i] for i, t in enumerate(layer["tex"])]
+
+        def covers(layer, x, y):
+            if layer["shape"] is None:
+                return np.ones_like(x, bool)
+            kind, cx, cy, rx, ry = layer["shape"]
+            if kind == 0:
+                return (np.abs(x - cx) <= rx) & (np.abs(y - cy) <= ry)
+            return ((x - cx) / rx) ** 2 + ((y - cy) / ry) ** 2 <= 1.0
+
+        def render_view(sign):
+            # sign 0: left view (left x = pixel x); sign 1: right view (left x solves x - d = xr)
+            best_d = np.full((H, W), -np.inf)
+            img = np.zeros((H, W, 3 if self.color else 1), np.float32)
+            for layer in layers:
+                pa, pb, pc = layer["plane"]
+                if sign == 0:
+                    xl = xx
+                else:
+                    xl = (xx + pb * yy + pc) / (1.0 - pa)
+                d = pa * xl + pb * yy + pc
+                hit = covers(layer, xl, yy) & (d > best_d)
+                best_d = np.where(hit, d, best_d)
+                mapx = (xl + pad).astype(np.float32)
+                mapy = yy.astype(np.float32)
+                for ch, tex in enumerate(layer["tex"]):
+                    val = cv2.remap(tex, mapx, mapy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+                    img[..., ch] = np.where(hit, val, img[..., ch])
+            return (img if self.color else img[..., 0]), best_d.astype(np.float32)
+
+        left, gt = render_view(0)
+        right, gt_right = render_view(1)
+        # 8-bit quantisation, as a camera would deliver
+        left = np.rint(left * 255) / 255
+        right = np.rint(right * 255) / 255
+        dhi = int(math.ceil(float(max(gt.max(), gt_right.max()))))
+        return StereoPair(left.astype(np.float32), right.astype(np.float32), (0, max(dhi, 1)),
+                          gt=gt, gt_right=gt_right, name=f"seed-{seed}")
+
+
+@hookimpl
+def register_datasets(register):
+    for cls in (Motorcycle, Middlebury, Synthetic):
+        register(cls)

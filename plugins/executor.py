@@ -1,0 +1,112 @@
+"""Built-in executors: in this process, in a pool of processes, or on a Dask cluster."""
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from fusionstereo import Executor, Param, hookimpl
+from fusionstereo.kinds.executor import cores
+
+
+class Serial(Executor):
+    """One task after the other in this process (debugging, or one core)."""
+
+    name = "serial"
+    summary = "tasks one after the other in this process"
+    parameters = {}
+
+    def submit_all(self, fn, tasks):
+        for i, t in enumerate(tasks):
+            try:
+                yield i, fn(t)
+            except Exception as exc:
+                yield i, exc
+
+
+class Processes(Executor):
+    """A pool of worker processes on this machine (default: one per core).
+
+    Workers start from a fork server that has imported the framework once, so they neither
+    re-import the scientific stack per task nor inherit the parent's threads.
+    """
+
+    name = "processes"
+    summary = "a pool of local worker processes, one per core by default"
+    parameters = {
+        "workers": Param(int, None, "processes (default: the cores this process may use)",
+                         nullable=True, min=1, max=512),
+        "start": Param(str, "forkserver", "how workers start: forkserver, spawn or fork",
+                       choices=("forkserver", "spawn", "fork")),
+    }
+
+    @property
+    def n_workers(self):
+        return self.params["workers"] or cores()
+
+    def submit_all(self, fn, tasks):
+        ctx = multiprocessing.get_context(self.start)
+        if self.start == "forkserver":
+            ctx.set_forkserver_preload(["fusionstereo.study.worker", "fusionstereo.plugin.registry"])
+        with ProcessPoolExecutor(self.n_workers, mp_context=ctx) as pool:
+            futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
+            try:
+                for fut in as_completed(futures):
+                    exc = fut.exception()
+                    yield futures[fut], exc if exc is not None else fut.result()
+            finally:
+                for fut in futures:
+                    fut.cancel()
+
+
+class Dask(Executor):
+    """Tasks on a ``dask.distributed`` cluster: the scheduler at ``address``, or a
+    ``LocalCluster`` of ``workers`` single-threaded processes started for the study.
+    The result store stays with the process that runs the study; workers need the same
+    plugins installed and the data at the same paths."""
+
+    name = "dask"
+    summary = "a dask.distributed scheduler by address, or a LocalCluster"
+    parameters = {
+        "address": Param(str, None, "scheduler address, e.g. tcp://10.0.0.5:8786 (default: a "
+                         "LocalCluster)", nullable=True),
+        "workers": Param(int, None, "LocalCluster worker processes (default: one per core)",
+                         nullable=True, min=1, max=512),
+    }
+
+    @property
+    def n_workers(self):
+        return self.params["workers"] or cores()
+
+    def submit_all(self, fn, tasks):
+        try:
+            from distributed import Client, LocalCluster
+            from distributed import as_completed as dask_completed
+        except ImportError:
+            from fusionstereo.plugin.errors import FusionStereoError
+            raise FusionStereoError("executor 'dask': the distributed package is not installed "
+                                    "(pip install 'dask[distributed]')") from None
+        cluster = None
+        if self.address:
+            client = Client(self.address)
+        else:
+            cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0")
+            client = Client(cluster)
+        try:
+            futures = [client.submit(fn, t, pure=False) for t in tasks]
+            index = {f.key: i for i, f in enumerate(futures)}
+            for fut in dask_completed(futures):
+                try:
+                    yield index[fut.key], fut.result()
+                except Exception as exc:
+                    yield index[fut.key], exc
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+@hookimpl
+def register_executors(register):
+    for cls in (Serial, Processes, Dask):
+        register(cls)

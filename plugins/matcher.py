@@ -1,0 +1,177 @@
+"""Built-in matchers: the fusion pipeline, and OpenCV's block matcher and SGBM as baselines."""
+from __future__ import annotations
+
+import copy
+import time
+
+import cv2
+import numpy as np
+
+from fusionstereo import DisparityMap, Matcher, Param, ParameterError, get_registry, grey, hookimpl
+from fusionstereo.matching.pipeline import Pipeline, validate_pipeline
+
+# The best pipeline shipped: census and zero-mean NCC on 3 x 3 windows (the census has its own
+# 9 x 7 transform), semi-global matching on their mean, left-right check, unknown pixels filled
+# by a colour-weighted median, a robust plane per SLIC segment for outliers, a median and a
+# small colour-weighted median. Wider windows before SGM fatten edges. Mean bad1 over Motorcycle
+# and the shared scenes under paper-six (benchmarks/robustness.py): 18.3 % with radius 4 and
+# row hole filling, 16.1 % with radius 1, 14.9 % with this pipeline.
+DEFAULT_PIPELINE = {
+    "support": {"mode": "pixels", "radius": 1, "bounded": True},
+    "segmenter": {"plugin": "slic", "n_segments": 1500},
+    "costs": {"census": {}, "zncc": {}},
+    "fuser": {"plugin": "weighted-sum"},          # equal weights over whatever costs are set
+    "selector": {"plugin": "sgm"},
+    "refiners": [{"plugin": "lr-check"}, {"plugin": "weighted-median"}, {"plugin": "plane-fit"},
+                 {"plugin": "median"},
+                 {"plugin": "weighted-median", "only_unknown": False, "radius": 5,
+                  "sigma_space": 5.0}],
+}
+
+
+PAPER_SEGMENTS = {
+    "support": {"mode": "segments"},
+    "segmenter": {"plugin": "slic", "n_segments": 800},
+    "costs": {"ncc": {}, "nmi": {"bins": 32}, "gsad": {"plugin": "gradient-sad"}},
+    "fuser": {"plugin": "mix", "inputs": {"dc1": ["ncc"], "dc2": ["nmi", "gsad"]}, "weight": 0.5},
+}
+PRESETS = {
+    "best": DEFAULT_PIPELINE,
+    "paper-mix": dict(PAPER_SEGMENTS, selector={"plugin": "argmax", "input": "dc2"}),
+    "paper-fuzzy": dict(PAPER_SEGMENTS, selector={"plugin": "fuzzy", "rulebase": "radiometric-36",
+                                                  "inputs": ["dc1", "dc2"]}),
+}
+
+
+class Fusion(Matcher):
+    """The fusion pipeline as a matcher; its parameters are the pipeline's tables.
+
+    Presets (``Fusion.preset(name)``): ``best`` (the default), ``paper-mix`` (the paper's
+    plugin set with winner-takes-all on alpha NMI + (1 - alpha) gradient-SAD),
+    ``paper-fuzzy`` (the paper's set with the 36-rule selector), ``single-COST`` (one cost,
+    one disparity per SLIC segment, winner takes all).
+    """
+
+    name = "fusion"
+    summary = "the pipeline: segment, score, fuse, select, refine (default: the best shipped)"
+    parameters = {
+        key: Param(list if key == "refiners" else dict, copy.deepcopy(DEFAULT_PIPELINE.get(key)),
+                   f"pipeline {key} (see docs/pipeline)", nullable=True)
+        for key in ("support", "segmenter", "costs", "fuser", "selector", "refiners")
+    }
+
+    @classmethod
+    def validate_params(cls, params, where, registry):
+        # the stages, resolved without being built: a study checks its method this way
+        config = {k: v for k, v in params.items() if v is not None}
+        validate_pipeline(config, registry or get_registry(), where)
+
+    @staticmethod
+    def shared_work(params) -> dict:
+        """What decides the segmentation and the scores: runs that agree on it share them."""
+        return {k: params.get(k) for k in ("support", "segmenter", "costs")}
+
+    @staticmethod
+    def default_pipeline() -> dict:
+        return copy.deepcopy(DEFAULT_PIPELINE)
+
+    @staticmethod
+    def preset_names() -> list[str]:
+        return list(PRESETS)
+
+    @staticmethod
+    def preset(name: str) -> dict:
+        if name.startswith("single-"):
+            return {"support": {"mode": "segments"},
+                    "segmenter": {"plugin": "slic", "n_segments": 800},
+                    "costs": {name[len("single-"):]: {}}, "selector": {"plugin": "argmax"}}
+        if name not in PRESETS:
+            raise ParameterError(f"fusion preset {name!r}: one of {', '.join(PRESETS)} or single-COST")
+        return copy.deepcopy(PRESETS[name])
+
+    def pipeline(self, **kwargs) -> Pipeline:
+        config = {k: v for k, v in self.params.items() if v is not None}
+        return Pipeline(config, **kwargs)
+
+    def match(self, pair, **kwargs):
+        t = time.perf_counter()
+        out = self.pipeline(**kwargs).run(pair)
+        out.timings["total"] = time.perf_counter() - t
+        return out
+
+
+def _opencv_range(pair):
+    dmin, dmax = pair.disparities
+    num = int(np.ceil((dmax - dmin + 1) / 16.0) * 16)
+    return dmin, num
+
+
+def _u8(img):
+    return np.clip(np.rint(grey(img) * 255), 0, 255).astype(np.uint8)
+
+
+def _finish(raw, dmin, t):
+    disp = raw.astype(np.float32) / 16.0
+    disp[raw < dmin * 16] = np.nan
+    return DisparityMap(disp, {"total": time.perf_counter() - t})
+
+
+class OpenCVSGBM(Matcher):
+    """OpenCV StereoSGBM on grey images; invalid results unknown. Defaults as BASELINES."""
+
+    name = "opencv-sgbm"
+    summary = "OpenCV semi-global block matching (baseline)"
+    parameters = {
+        "block_size": Param(int, 5, "matching block side (odd)", min=1, max=31),
+        "p1": Param(int, 200, "smoothness penalty for +-1 disparity changes", min=0),
+        "p2": Param(int, 800, "smoothness penalty for larger changes (> p1)", min=0),
+        "uniqueness": Param(int, 10, "uniqueness ratio, percent", min=0, max=100),
+        "speckle_window": Param(int, 100, "speckle filter window (0: off)", min=0),
+        "speckle_range": Param(int, 2, "speckle filter range", min=0),
+        "disp12_max_diff": Param(int, 1, "left-right check tolerance (-1: off)", min=-1),
+        "mode": Param(str, "sgbm", "'sgbm' (5 paths), 'hh' (8 paths) or '3way'",
+                      choices=("sgbm", "hh", "3way")),
+    }
+
+    def match(self, pair, **_):
+        t = time.perf_counter()
+        dmin, num = _opencv_range(pair)
+        modes = {"sgbm": cv2.STEREO_SGBM_MODE_SGBM, "hh": cv2.STEREO_SGBM_MODE_HH,
+                 "3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY}
+        sgbm = cv2.StereoSGBM_create(
+            dmin, num, self.block_size, P1=self.p1, P2=self.p2,
+            uniquenessRatio=self.uniqueness, speckleWindowSize=self.speckle_window,
+            speckleRange=self.speckle_range, disp12MaxDiff=self.disp12_max_diff,
+            mode=modes[self.mode])
+        return _finish(sgbm.compute(_u8(pair.left), _u8(pair.right)), dmin, t)
+
+
+class OpenCVBM(Matcher):
+    """OpenCV StereoBM (block matching with prefilter and texture threshold) on grey images."""
+
+    name = "opencv-bm"
+    summary = "OpenCV block matching (baseline)"
+    parameters = {
+        "block_size": Param(int, 15, "matching block side (odd, 5..255)", min=5, max=255),
+        "texture_threshold": Param(int, 10, "minimum texture to accept a match", min=0),
+        "uniqueness": Param(int, 15, "uniqueness ratio, percent", min=0, max=100),
+        "speckle_window": Param(int, 100, "speckle filter window (0: off)", min=0),
+        "speckle_range": Param(int, 2, "speckle filter range", min=0),
+    }
+
+    def match(self, pair, **_):
+        t = time.perf_counter()
+        dmin, num = _opencv_range(pair)
+        bm = cv2.StereoBM_create(num, self.block_size | 1)
+        bm.setMinDisparity(dmin)
+        bm.setTextureThreshold(self.texture_threshold)
+        bm.setUniquenessRatio(self.uniqueness)
+        bm.setSpeckleWindowSize(self.speckle_window)
+        bm.setSpeckleRange(self.speckle_range)
+        return _finish(bm.compute(_u8(pair.left), _u8(pair.right)), dmin, t)
+
+
+@hookimpl
+def register_matchers(register):
+    for cls in (Fusion, OpenCVSGBM, OpenCVBM):
+        register(cls)

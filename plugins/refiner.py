@@ -1,0 +1,339 @@
+"""Built-in refiners: left-right check, median, hole filling, colour-weighted median, robust
+plane fit per segment."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numba import njit, prange
+from scipy import ndimage
+
+from fusionstereo import Param, ParameterError, Refiner, hookimpl
+
+
+def lr_consistent(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
+    """Mask of left pixels whose disparity the right map confirms within ``threshold``.
+
+    Left x with disparity d lands on right x - d (rounded); a pixel landing outside the right
+    image, or on an unknown right disparity, is not confirmed.
+    """
+    H, W = dl.shape
+    xs = np.arange(W)[None, :] - np.nan_to_num(dl, nan=0.0)
+    xr = np.rint(xs).astype(np.int64)
+    inside = np.isfinite(dl) & (xr >= 0) & (xr < W)
+    xr = np.clip(xr, 0, W - 1)
+    back = dr[np.arange(H)[:, None], xr]
+    with np.errstate(invalid="ignore"):
+        return inside & np.isfinite(back) & (np.abs(back - dl) <= threshold)
+
+
+class LRCheck(Refiner):
+    """Left-right consistency: unknown where the right view's own match disagrees."""
+
+    name = "lr-check"
+    summary = "left-right consistency check; inconsistent pixels become unknown"
+    needs_right = True
+    parameters = {"threshold": Param(float, 1.0, "largest |d_L - d_R| kept, pixels", min=0.0)}
+
+    def refine(self, disparity, context):
+        dr = context.right_disparity()
+        out = disparity.copy()
+        out[~lr_consistent(disparity, dr, self.threshold)] = np.nan
+        return out
+
+
+@njit(cache=True)
+def _fill_rows(d, background):
+    H, W = d.shape
+    out = d.copy()
+    left = np.empty(W, np.float32)
+    right = np.empty(W, np.float32)
+    for y in range(H):
+        last = np.nan
+        for x in range(W):
+            if not np.isnan(d[y, x]):
+                last = d[y, x]
+            left[x] = last
+        last = np.nan
+        for x in range(W - 1, -1, -1):
+            if not np.isnan(d[y, x]):
+                last = d[y, x]
+            right[x] = last
+        for x in range(W):
+            if np.isnan(d[y, x]):
+                a, b = left[x], right[x]
+                if np.isnan(a):
+                    out[y, x] = b
+                elif np.isnan(b):
+                    out[y, x] = a
+                elif background:
+                    out[y, x] = min(a, b)
+                else:
+                    out[y, x] = max(a, b)
+    return out
+
+
+def fill_holes(d: np.ndarray, background: bool = True) -> np.ndarray:
+    """Each unknown pixel takes the smaller (background) of the nearest known values to its
+    left and right in the row; rows with nothing known take the column's fill."""
+    out = _fill_rows(np.ascontiguousarray(d, np.float32), background)
+    if np.isnan(out).any():
+        out = _fill_rows(np.ascontiguousarray(out.T), background).T.copy()
+    return out
+
+
+class HoleFill(Refiner):
+    """Fill unknown pixels along the row from the nearest known ones (background first)."""
+
+    name = "hole-fill"
+    summary = "fill unknown pixels from the nearest known ones in the row"
+    parameters = {
+        "prefer": Param(str, "background", "which neighbour wins: 'background' (smaller "
+                        "disparity, right for occlusions) or 'foreground'",
+                        choices=("background", "foreground")),
+    }
+
+    def refine(self, disparity, context):
+        return fill_holes(disparity, self.prefer == "background")
+
+
+class Median(Refiner):
+    """Median filter over a size x size window; unknown pixels stay unknown."""
+
+    name = "median"
+    summary = "median filter; unknown pixels stay unknown and do not vote"
+    parameters = {"size": Param(int, 5, "window side in pixels (odd)", min=1, max=31)}
+
+    def refine(self, disparity, context):
+        if self.size % 2 == 0:
+            raise ParameterError(f"refiner 'median': size={self.size} must be odd")
+        unknown = np.isnan(disparity)
+        filled = fill_holes(disparity) if unknown.any() else disparity
+        filled = np.nan_to_num(filled, nan=0.0).astype(np.float32)
+        if self.size <= 5:
+            out = cv2.medianBlur(filled, self.size)
+        else:
+            out = ndimage.median_filter(filled, size=self.size, mode="nearest")
+        out[unknown] = np.nan
+        return out
+
+
+@njit(cache=True, parallel=True)
+def _weighted_median(d, todo, img, radius, colour, spatial, dmin, bins):
+    """At each ``todo`` pixel, the median of the known disparities of its window, each voting
+    with its ``colour`` weight (a table over the L1 colour distance, in 1 / (len - 1) steps of
+    the largest distance, the number of channels) times its ``spatial`` weight, in 1-pixel
+    bins."""
+    H, W = d.shape
+    C = img.shape[2]
+    per_unit = (colour.size - 1) / C
+    out = d.copy()
+    for y in prange(H):
+        hist = np.zeros(bins)
+        for x in range(W):
+            if not todo[y, x]:
+                continue
+            hist[:] = 0.0
+            total = 0.0
+            for yy in range(max(0, y - radius), min(H, y + radius + 1)):
+                for xx in range(max(0, x - radius), min(W, x + radius + 1)):
+                    v = d[yy, xx]
+                    if np.isnan(v):
+                        continue
+                    dc = 0.0
+                    for c in range(C):
+                        dc += abs(img[y, x, c] - img[yy, xx, c])
+                    w = colour[int(dc * per_unit + 0.5)] * spatial[yy - y + radius, xx - x + radius]
+                    k = min(max(int(np.rint(v)) - dmin, 0), bins - 1)
+                    hist[k] += w
+                    total += w
+            if total <= 0.0:
+                continue
+            acc = 0.0
+            for k in range(bins):
+                acc += hist[k]
+                if acc >= 0.5 * total:
+                    out[y, x] = k + dmin
+                    break
+    return out
+
+
+def weighted_median(d: np.ndarray, image: np.ndarray, todo: np.ndarray, radius: int,
+                    sigma_colour: float, sigma_space: float) -> np.ndarray:
+    """Colour-weighted median of ``d`` (H x W, NaN unknown) at the ``todo`` pixels.
+
+    A window pixel q votes for its disparity, rounded to whole pixels, with weight
+    exp(-|I(p) - I(q)|_1 / sigma_colour - |p - q| / sigma_space): image colour in [0, 1]
+    summed over channels, distance in pixels. Pixels without a known vote keep their value.
+    """
+    known = d[np.isfinite(d)]
+    if known.size == 0 or not todo.any():
+        return d.copy()
+    dmin = int(np.floor(known.min()))
+    bins = int(np.ceil(known.max())) - dmin + 1
+    img = image if image.ndim == 3 else image[..., None]
+    yy, xx = np.mgrid[-radius:radius + 1, -radius:radius + 1]
+    spatial = np.exp(-np.hypot(yy, xx) / sigma_space)
+    # the colour weight from a table: exp dominated the time; steps of 1/4096 of the largest
+    # distance move a weight by under 2 % at the default sigma
+    colour = np.exp(-np.linspace(0.0, img.shape[2], 4096 * img.shape[2] + 1) / sigma_colour)
+    return _weighted_median(np.ascontiguousarray(d, np.float32), np.ascontiguousarray(todo),
+                            np.ascontiguousarray(np.clip(img, 0.0, 1.0), np.float32), radius,
+                            colour, spatial, dmin, bins)
+
+
+class WeightedMedian(Refiner):
+    """Colour-weighted median of the disparities around each pixel (joint weighted median, as
+    in the post-processing of cost-volume filtering, Rhemann et al. CVPR 2011).
+
+    With ``only_unknown`` (the default) it fills: unknown pixels first take the background
+    row fill of ``hole-fill``, then the weighted median of their window, so a hole takes the
+    disparity of the nearby pixels that look like it rather than of whatever lies along its
+    row; known pixels keep their values. Otherwise every pixel is filtered.
+    """
+
+    name = "weighted-median"
+    summary = "fill unknown pixels (or filter all) by a colour-weighted median of their window"
+    parameters = {
+        "radius": Param(int, 20, "window radius (side 2 r + 1), pixels", min=1, max=64),
+        "sigma_colour": Param(float, 0.05, "colour distance (L1 over channels, in [0, 1] units) "
+                              "at which a vote's weight falls by 1/e", min=1e-6),
+        "sigma_space": Param(float, 20.0, "distance (pixels) at which a vote's weight falls "
+                             "by 1/e", min=1e-6),
+        "only_unknown": Param(bool, True, "fill unknown pixels only (after a background row "
+                              "fill); false filters every pixel"),
+    }
+
+    def refine(self, disparity, context):
+        unknown = np.isnan(disparity)
+        if self.only_unknown:
+            todo, d = unknown, fill_holes(disparity)
+        else:
+            todo, d = np.ones(disparity.shape, bool), disparity
+        return weighted_median(d, context.pair.left, todo, self.radius, self.sigma_colour,
+                               self.sigma_space)
+
+
+@njit(cache=True)
+def _plane_fit(disp, labels, n, order, starts, iters, thresh, min_frac, seed):
+    """RANSAC plane d = a x + b y + c per segment, refit by least squares on the inliers.
+
+    Returns (n, 4): a, b, c, inlier fraction (0 where no plane was fitted).
+    """
+    H, W = disp.shape
+    planes = np.zeros((n, 4))
+    state = np.uint64(seed * 2654435761 + 1)
+    for s in range(n):
+        a0, a1 = starts[s], starts[s + 1]
+        m = a1 - a0
+        if m < 3:
+            continue
+        xs = np.empty(m)
+        ys = np.empty(m)
+        ds = np.empty(m)
+        k = 0
+        for j in range(a0, a1):
+            p = order[j]
+            y, x = p // W, p % W
+            v = disp[y, x]
+            if not np.isnan(v):
+                xs[k], ys[k], ds[k] = x, y, v
+                k += 1
+        if k < 3 or k < min_frac * m:
+            continue
+        best_in, ba, bb, bc = -1, 0.0, 0.0, 0.0
+        for it in range(iters):
+            idx = np.empty(3, np.int64)
+            for q in range(3):
+                state = state * np.uint64(6364136223846793005) + np.uint64(1442695040888963407)
+                idx[q] = np.int64((state >> np.uint64(33)) % np.uint64(k))
+            x1, y1, d1 = xs[idx[0]], ys[idx[0]], ds[idx[0]]
+            x2, y2, d2 = xs[idx[1]], ys[idx[1]], ds[idx[1]]
+            x3, y3, d3 = xs[idx[2]], ys[idx[2]], ds[idx[2]]
+            det = (x2 - x1) * (y3 - y1) - (x3 - x1) * (y2 - y1)
+            if abs(det) < 1e-9:
+                a, b, c = 0.0, 0.0, d1  # degenerate sample: try the fronto-parallel plane
+            else:
+                a = ((d2 - d1) * (y3 - y1) - (d3 - d1) * (y2 - y1)) / det
+                b = ((x2 - x1) * (d3 - d1) - (x3 - x1) * (d2 - d1)) / det
+                c = d1 - a * x1 - b * y1
+            cnt = 0
+            for j in range(k):
+                if abs(a * xs[j] + b * ys[j] + c - ds[j]) <= thresh:
+                    cnt += 1
+            if cnt > best_in:
+                best_in, ba, bb, bc = cnt, a, b, c
+        # least squares on the inliers of the best hypothesis
+        sxx = sxy = sx = syy = sy = s1 = sxd = syd = sd = 0.0
+        for j in range(k):
+            if abs(ba * xs[j] + bb * ys[j] + bc - ds[j]) <= thresh:
+                x, y, v = xs[j], ys[j], ds[j]
+                sxx += x * x
+                sxy += x * y
+                sx += x
+                syy += y * y
+                sy += y
+                s1 += 1.0
+                sxd += x * v
+                syd += y * v
+                sd += v
+        A = np.array([[sxx, sxy, sx], [sxy, syy, sy], [sx, sy, s1]])
+        rhs = np.array([sxd, syd, sd])
+        if abs(np.linalg.det(A)) > 1e-6:
+            sol = np.linalg.solve(A, rhs)
+            ba, bb, bc = sol[0], sol[1], sol[2]
+        planes[s, 0], planes[s, 1], planes[s, 2] = ba, bb, bc
+        planes[s, 3] = best_in / m
+    return planes
+
+
+class PlaneFit(Refiner):
+    """Robust plane per segment (RANSAC, seeded, then least squares on the inliers).
+
+    A segment with at least ``min_known`` of its pixels known and ``min_inliers`` of them
+    within ``threshold`` of the plane gets the plane's values: everywhere with
+    ``replace='all'``, only at unknown and outlying pixels with ``replace='outliers'``.
+    Needs a segmenter in the pipeline.
+    """
+
+    name = "plane-fit"
+    summary = "robust (RANSAC) plane per segment replaces outliers or the whole segment"
+    parameters = {
+        "threshold": Param(float, 1.0, "inlier distance to the plane, pixels", min=0.0),
+        "iterations": Param(int, 100, "RANSAC hypotheses per segment", min=1),
+        "min_known": Param(float, 0.3, "least fraction of known pixels to fit", min=0.0,
+                           max=1.0),
+        "min_inliers": Param(float, 0.5, "least inlier fraction to apply the plane", min=0.0,
+                             max=1.0),
+        "replace": Param(str, "outliers", "'outliers' (and unknown) or 'all'",
+                         choices=("outliers", "all")),
+    }
+
+    def refine(self, disparity, context):
+        seg = context.segmentation
+        if seg is None:
+            raise ParameterError("refiner 'plane-fit' needs a segmenter in the pipeline")
+        labels = seg.labels.ravel()
+        order = np.argsort(labels, kind="stable")
+        starts = np.searchsorted(labels[order], np.arange(seg.n + 1))
+        planes = _plane_fit(np.ascontiguousarray(disparity, np.float32), seg.labels, seg.n,
+                            order, starts, self.iterations, self.threshold, self.min_known,
+                            context.seed)
+        H, W = disparity.shape
+        yy, xx = np.mgrid[0:H, 0:W]
+        p = planes[seg.labels]
+        fit = (p[..., 0] * xx + p[..., 1] * yy + p[..., 2]).astype(np.float32)
+        ok = p[..., 3] >= self.min_inliers
+        if self.replace == "all":
+            use = ok
+        else:
+            with np.errstate(invalid="ignore"):
+                use = ok & (np.isnan(disparity) | (np.abs(disparity - fit) > self.threshold))
+        out = disparity.copy()
+        out[use] = fit[use]
+        return out
+
+
+@hookimpl
+def register_refiners(register):
+    for cls in (LRCheck, Median, HoleFill, WeightedMedian, PlaneFit):
+        register(cls)

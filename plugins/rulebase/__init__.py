@@ -1,0 +1,28 @@
+"""Built-in rule bases, stored as TOML files beside this module."""
+from pathlib import Path
+
+from fusionstereo import RuleBaseFile, hookimpl
+
+HERE = Path(__file__).parent
+
+
+class Radiometric36(RuleBaseFile):
+    """The paper's 36 rules over two fused scores DC1, DC2 (6 terms each, 9 output terms)."""
+
+    name = "radiometric-36"
+    summary = "the paper's 36 rules: DC1 x DC2 (Poor..Very good) -> rating (Poor..Best)"
+    path = str(HERE / "radiometric-36.toml")
+
+
+class Consensus27(RuleBaseFile):
+    """Three scores (Low/Medium/High) -> rating by their agreement, 27 rules."""
+
+    name = "consensus-27"
+    summary = "three scores S1, S2, S3 (Low/Medium/High) -> rating by agreement, 27 rules"
+    path = str(HERE / "consensus-27.toml")
+
+
+@hookimpl
+def register_rulebases(register):
+    register(Radiometric36)
+    register(Consensus27)
