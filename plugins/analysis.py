@@ -32,6 +32,9 @@ def _fig(out, name):
     return Path(out) / name
 
 
+MODEL = Param(str, "quadratic", "response-surface model: linear, interaction or quadratic",
+              choices=ORDERS)
+ALPHA = Param(float, 0.05, "1 - confidence level of the intervals", min=1e-6, max=0.5)
 SN_KIND = Param(str, "smaller", "S/N ratio: smaller (the better), larger or nominal",
                 choices=sn.KINDS)
 
@@ -102,8 +105,8 @@ class RSM(Analysis):
     name = "rsm"
     summary = "response-surface model, ANOVA (lack of fit, pure error), stationary point, contour/surface"
     parameters = {
-        "model": Param(str, "quadratic", "linear, interaction or quadratic", choices=ORDERS),
-        "alpha": Param(float, 0.05, "1 - confidence level of intervals", min=1e-6, max=0.5),
+        "model": MODEL,
+        "alpha": ALPHA,
     }
 
     def run(self, data, factors, responses, out=None, context=None):
@@ -154,7 +157,7 @@ class Desirability(Analysis):
     parameters = {
         "goals": Param(dict, None, "response -> {goal, lower, upper, target, weight, shape, "
                        "shape_upper} (in a study: the responses' goals)", nullable=True),
-        "model": Param(str, "quadratic", "surface fitted to each response", choices=ORDERS),
+        "model": MODEL,
         "region": Param(str, "design", "search box: 'design' (the runs' coded extent) or 'cube' [-1, 1]",
                         choices=("design", "cube")),
         "seed": Param(int, None, "seed of the multi-start (in a study: the study's seed; else 0)",
@@ -217,8 +220,8 @@ class Validation(Analysis):
     parameters = {
         "points": Param(list, None, "settings with observed values: [{factor: value, ..., "
                         "<response>: observed}] (in a study: the validation runs)", nullable=True),
-        "model": Param(str, "quadratic", "surface used for the prediction", choices=ORDERS),
-        "alpha": Param(float, 0.05, "1 - level of the prediction interval", min=1e-6, max=0.5),
+        "model": MODEL,
+        "alpha": ALPHA,
     }
 
     def run(self, data, factors, responses, out=None, context=None):

@@ -18,6 +18,7 @@ from fusionstereo import (
     hookimpl,
     quantise,
 )
+from fusionstereo.plugin.registry import get_registry
 
 CURVE = Param(str, "srgb", "camera response to undo and re-apply: srgb, linear, or a gamma "
               "number written as a string ('2.2')")
@@ -250,7 +251,6 @@ class Compose(Condition):
 
     def __init__(self, **params):
         super().__init__(**params)
-        from fusionstereo.plugin.registry import get_registry
         self._steps = []
         for i, step in enumerate(self.steps):
             if not isinstance(step, dict) or "plugin" not in step:

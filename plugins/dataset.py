@@ -7,14 +7,15 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from skimage import data as skdata
 
 from fusionstereo import Dataset, InputError, Param, ParameterError, StereoPair, hookimpl
 from fusionstereo.matching.io import read_disparity, read_image
 from fusionstereo.matching.types import to_float_image
+from fusionstereo.plugin.params import did_you_mean
 
 
 def _unknown_pair(name: str, pairs: list[str], dataset: str):
-    from fusionstereo.plugin.params import did_you_mean
     return ParameterError(f"dataset {dataset!r}: no pair {name!r}{did_you_mean(name, pairs)};"
                           f" pairs: {', '.join(pairs)}")
 
@@ -36,8 +37,7 @@ class Motorcycle(Dataset):
     def load(self, pair_id="motorcycle"):
         if pair_id not in (None, "motorcycle"):
             raise _unknown_pair(pair_id, self.pairs(), self.name)
-        from skimage import data
-        left, right, disp = data.stereo_motorcycle()
+        left, right, disp = skdata.stereo_motorcycle()
         gt = np.where(np.isfinite(disp), disp, np.nan).astype(np.float32)
         return StereoPair(to_float_image(left), to_float_image(right), (0, 63), gt=gt,
                           name="motorcycle")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-from fusionstereo import Executor, Param, hookimpl
+from fusionstereo import Executor, FusionStereoError, Param, hookimpl
 from fusionstereo.kinds.executor import cores
 
 
@@ -79,10 +79,10 @@ class Dask(Executor):
 
     def submit_all(self, fn, tasks):
         try:
+            # deferred: distributed is an optional dependency, slow to import
             from distributed import Client, LocalCluster
             from distributed import as_completed as dask_completed
         except ImportError:
-            from fusionstereo.plugin.errors import FusionStereoError
             raise FusionStereoError("executor 'dask': the distributed package is not installed "
                                     "(pip install 'dask[distributed]')") from None
         cluster = None

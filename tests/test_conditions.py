@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from fusionstereo.kinds.condition import ConditionContext, decode
+from fusionstereo import ConditionContext, decode
 from fusionstereo.matching.conditions import apply_named, condition_names, parse_name
 from fusionstereo.plugin.errors import InputError, ParameterError
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from fusionstereo.kinds.refiner import RefineContext
+from fusionstereo import RefineContext
 from fusionstereo.matching.types import Segmentation, StereoPair
 
 

@@ -202,18 +202,10 @@ class Fragile:
 
 
 def _fragile_module():
-    import types
-
-    from fusionstereo import hookimpl
     from fusionstereo.plugin.params import Param
+    from fusionstereo.testing import plugin_module
     Fragile.parameters = {"level": Param(int, 1, "which level", min=1, max=3)}
-    mod = types.ModuleType("fragile_plugin")
-
-    @hookimpl
-    def register_refiners(register):
-        register(Fragile)
-    mod.register_refiners = register_refiners
-    return mod
+    return plugin_module("fragile_plugin", register_refiners=[Fragile])
 
 
 def test_a_failing_run_is_recorded_and_the_study_completes(tmp_path, registry, capsys):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..plugin.registry import get_registry
 from .fis import read_fis, write_fis
 from .rulefile import read_rulebase, write_rulebase
 from .system import FuzzyError, FuzzySystem, Rule, Term, Variable
@@ -48,7 +49,6 @@ def load(name_or_path, registry=None) -> FuzzySystem:
     if p.suffix.lower() in (".fis", ".toml") or p.is_file():
         system = read(p)
     else:
-        from ..plugin.registry import get_registry
         system = (registry or get_registry()).create("rulebase", key).system()
     _loaded[key] = system
     return system

@@ -12,6 +12,7 @@ import os
 import re
 from pathlib import Path
 
+from ..matching.io import atomic_path
 from .system import FuzzyError, FuzzySystem, Rule, Term, Variable, read_source
 
 _SECTION = re.compile(r"^\[(System|Input(\d+)|Output(\d+)|Rules)\]\s*$")
@@ -179,6 +180,5 @@ def fis_text(system: FuzzySystem) -> str:
 
 def write_fis(system: FuzzySystem, path: str | os.PathLike) -> None:
     """Write ``system`` as a .fis file that MATLAB's readfis and ours read back identically."""
-    from ..matching.io import atomic_path
     with atomic_path(path) as tmp:
         Path(tmp).write_text(fis_text(system))

@@ -3,16 +3,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..matching.io import save_figure
+from ..matching.io import pyplot, save_figure
 
 
 def surface_figure(system, path, inputs=(0, 1), output=0, points=61, exact=True):
     """Control surface over two inputs (others at their range midpoints) beside every
     variable's membership functions; one input gives the control curve."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     variables = system.inputs + system.outputs
     n_mf = len(variables)
     fig = plt.figure(figsize=(11, max(4.5, 1.9 * n_mf)))

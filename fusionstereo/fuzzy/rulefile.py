@@ -36,6 +36,7 @@ import re
 import tomllib
 from pathlib import Path
 
+from ..matching.io import atomic_path
 from ..plugin.params import did_you_mean
 from .system import FuzzyError, FuzzySystem, Rule, Term, Variable, read_source
 
@@ -199,6 +200,5 @@ def rulebase_text(system: FuzzySystem) -> str:
 
 
 def write_rulebase(system: FuzzySystem, path: str | os.PathLike) -> None:
-    from ..matching.io import atomic_path
     with atomic_path(path) as tmp:
         Path(tmp).write_text(rulebase_text(system))

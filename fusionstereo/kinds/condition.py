@@ -8,19 +8,12 @@ are in :mod:`fusionstereo.matching.conditions`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
+from ..matching.types import ConditionContext
 from ..plugin.base import Plugin
-
-
-@dataclass
-class ConditionContext:
-    view: str = "right"
-    disparity: np.ndarray | None = None
-    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
 
 
 class Condition(Plugin):

@@ -1,25 +1,12 @@
 """The refiner contract: post-processing of a disparity map."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from ..matching.types import Segmentation, StereoPair
+from ..matching.types import RefineContext
 from ..plugin.base import Plugin
-
-
-@dataclass
-class RefineContext:
-    """What a refiner may use: the pair, the left segmentation (or None), the right view's
-    disparity map computed on demand (right x matches left x + d), and the scores."""
-
-    pair: StereoPair
-    segmentation: Segmentation | None
-    right_disparity: Callable[[], np.ndarray]
-    seed: int = 0
-    extras: dict = field(default_factory=dict)
 
 
 class Refiner(Plugin):

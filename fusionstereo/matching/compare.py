@@ -16,7 +16,7 @@ import numpy as np
 from ..plugin.errors import ParameterError
 from .api import make_matcher
 from .conditions import apply_named, condition_names
-from .io import atomic_path, save_figure
+from .io import atomic_path, pyplot, save_figure
 from .metrics import evaluate_pair
 
 
@@ -103,16 +103,8 @@ def markdown_table(df) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plt():
-    # deferred: matplotlib costs half a second to import and only the figures need it
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def error_plot(df, path):
-    plt = _plt()
+    plt = pyplot()
     pairs = list(dict.fromkeys(df["pair"]))
     fig, axes = plt.subplots(1, len(pairs) + 1, figsize=(4.2 * (len(pairs) + 1), 4), sharey=True, squeeze=False)
     for ax, pid in zip(axes[0], pairs + ["mean over pairs"]):
@@ -135,7 +127,7 @@ def error_plot(df, path):
 def views_figure(pid, per_cond, names, method, disparities, path):
     """As the paper's Figure 3: the left view, the right view under each condition, and the
     method's disparity map for each."""
-    plt = _plt()
+    plt = pyplot()
     n = len(names)
     fig, axes = plt.subplots(2, n + 1, figsize=(2.6 * (n + 1), 4.6))
     first = per_cond[names[0]]

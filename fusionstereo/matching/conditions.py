@@ -12,9 +12,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..kinds.condition import ConditionContext
 from ..plugin.errors import ParameterError
 from ..plugin.registry import get_registry
+from .types import ConditionContext
 
 NAME = re.compile(r"^([0-2])([0-2])-([0-2])([0-2])$")
 

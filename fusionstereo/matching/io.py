@@ -155,28 +155,34 @@ def read_disparity(path: str | os.PathLike, scale: float | None = None) -> np.nd
     return d
 
 
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (files, no screen), imported on first use."""
+    # deferred: matplotlib takes half a second to import and only the figures need it
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
 def save_figure(fig, path, dpi: int = 110) -> str:
     """Write a matplotlib figure as PNG (atomically) and close it."""
-    import matplotlib.pyplot as plt
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
-    plt.close(fig)
+    pyplot().close(fig)
     return str(path)
 
 
 def write_colour(path: str | os.PathLike, disp: np.ndarray, vmin: float | None = None,
                  vmax: float | None = None, title: str | None = None) -> None:
     """A colourised PNG of a disparity map with a colour bar (unknown pixels black)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     finite = disp[np.isfinite(disp)]
     vmin = float(finite.min()) if vmin is None and finite.size else (vmin or 0.0)
     vmax = float(finite.max()) if vmax is None and finite.size else (vmax or 1.0)
     h, w = disp.shape
     fig, ax = plt.subplots(figsize=(w / 100 + 1.4, h / 100 + 0.4), dpi=100)
-    cmap = matplotlib.colormaps["turbo"].with_extremes(bad="black")
+    cmap = plt.colormaps["turbo"].with_extremes(bad="black")
     im = ax.imshow(np.ma.masked_invalid(disp), cmap=cmap, vmin=vmin, vmax=vmax)
     ax.set_axis_off()
     if title:

@@ -19,12 +19,11 @@ import time
 
 import numpy as np
 
-from ..kinds.refiner import RefineContext
 from ..plugin.errors import ParameterError
 from ..plugin.params import Param, did_you_mean, resolve
 from ..plugin.registry import Registry, get_registry, split_table
 from .cache import StageCache, default_cache, make_key
-from .types import DisparityMap, StereoPair, Support, array_key
+from .types import DisparityMap, RefineContext, StereoPair, Support, array_key
 
 SUPPORT_PARAMS = {
     "mode": Param(str, "segments", "'segments': one score per segment; 'pixels': a window "

@@ -1,8 +1,10 @@
-"""Data passed between stages. Images are float32 in [0, 1], H x W or H x W x 3."""
+"""Data passed between stages and handed to plugins. Images are float32 in [0, 1], H x W or
+H x W x 3."""
 from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -164,3 +166,22 @@ class DisparityMap:
     @property
     def density(self) -> float:
         return float(np.isfinite(self.values).mean())
+
+
+@dataclass
+class ConditionContext:
+    view: str = "right"
+    disparity: np.ndarray | None = None
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+
+
+@dataclass
+class RefineContext:
+    """What a refiner may use: the pair, the left segmentation (or None), the right view's
+    disparity map computed on demand (right x matches left x + d), and the scores."""
+
+    pair: StereoPair
+    segmentation: Segmentation | None
+    right_disparity: Callable[[], np.ndarray]
+    seed: int = 0
+    extras: dict = field(default_factory=dict)

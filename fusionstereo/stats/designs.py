@@ -46,7 +46,7 @@ def _l27() -> np.ndarray:
 
 def orthogonal_array(name: str) -> np.ndarray:
     """Taguchi array by name (L4, L8, L9, L12, L16, L18, L27), levels 0-based."""
-    import pyDOE3
+    import pyDOE3  # deferred: pyDOE3 takes most of a second to import
     table = {"L4": "L4(2^3)", "L8": "L8(2^7)", "L9": "L9(3^4)", "L12": "L12(2^11)",
              "L16": "L16(2^15)"}
     if name in table:
@@ -97,7 +97,7 @@ def central_composite(k: int, alpha, placement: str, n_center: int):
 
 
 def box_behnken(k: int, n_center: int):
-    import pyDOE3
+    import pyDOE3  # deferred: pyDOE3 takes most of a second to import
     if k < 3:
         raise ParameterError("design 'box-behnken': at least 3 factors")
     coded = np.asarray(pyDOE3.bbdesign(k, center=n_center), float)
@@ -106,6 +106,6 @@ def box_behnken(k: int, n_center: int):
 
 
 def latin_hypercube(k: int, samples: int, seed: int, criterion: str | None):
-    import pyDOE3
+    import pyDOE3  # deferred: pyDOE3 takes most of a second to import
     u = pyDOE3.lhs(k, samples=samples, criterion=criterion, seed=seed)
     return 2.0 * np.asarray(u) - 1.0, ["sample"] * samples

@@ -5,14 +5,7 @@ import itertools
 
 import numpy as np
 
-from ..matching.io import save_figure
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+from ..matching.io import pyplot, save_figure
 
 
 def _save(fig, path):
@@ -22,7 +15,7 @@ def _save(fig, path):
 
 def main_effects(runs, factors, column, ylabel, path, title):
     """One panel per factor: the mean of ``column`` at each level, the grand mean dashed."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(factors), figsize=(3.2 * len(factors), 3.2), sharey=True, squeeze=False)
     grand = runs[column].mean()
     for ax, f in zip(axes[0], factors):
@@ -39,7 +32,7 @@ def main_effects(runs, factors, column, ylabel, path, title):
 def interactions(runs, factors, column, path, title):
     """Interaction plots: for each factor pair, the mean of ``column`` against the first
     factor's levels, one line per level of the second."""
-    plt = _plt()
+    plt = pyplot()
     pairs = list(itertools.combinations(factors, 2))
     fig, axes = plt.subplots(1, len(pairs), figsize=(3.6 * len(pairs), 3.2), squeeze=False)
     for ax, (a, b) in zip(axes[0], pairs):
@@ -58,7 +51,7 @@ def interactions(runs, factors, column, path, title):
 def contour_surface(model, factors, i, j, path_contour, path_surface, fixed_coded=None, points=60):
     """Contour and 3-D surface of the fitted model over factors i and j (natural units),
     the other factors at ``fixed_coded`` (default: centre)."""
-    plt = _plt()
+    plt = pyplot()
     k = len(factors)
     fixed = np.zeros(k) if fixed_coded is None else np.asarray(fixed_coded, float)
     ci = np.linspace(-1.0, 1.0, points) * max(1.0, _extent(model, i))
@@ -106,7 +99,7 @@ def _extent(model, i):
 
 
 def desirability_plane(Dfun, factors, i, j, x_opt, path, extent, points=60):
-    plt = _plt()
+    plt = pyplot()
     ci = np.linspace(-extent[i], extent[i], points)
     cj = np.linspace(-extent[j], extent[j], points)
     A, B = np.meshgrid(ci, cj)
@@ -131,7 +124,7 @@ def desirability_plane(Dfun, factors, i, j, x_opt, path, extent, points=60):
 def profiles(predict, goals, factors, x_opt, extent, path, points=50):
     """Minitab-style optimisation plot: rows = responses, columns = factors; each panel the
     predicted response along one factor through the optimum."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(len(goals), len(factors), figsize=(3.0 * len(factors), 2.3 * len(goals)),
                              squeeze=False)
     for c, f in enumerate(factors):
@@ -155,7 +148,7 @@ def profiles(predict, goals, factors, x_opt, extent, path, points=50):
 
 
 def predicted_vs_observed(table, response, path):
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5, 4.2))
     lo, hi = table["pi_low"].to_numpy(), table["pi_high"].to_numpy()
     fit = table["fit"].to_numpy()

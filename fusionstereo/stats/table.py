@@ -25,7 +25,7 @@ class DesignTable:
                 for i in range(len(self.coded))]
 
     def to_frame(self):
-        import pandas as pd
+        import pandas as pd  # deferred: designs are built at plugin load, tables rarely
         rows = []
         for i, nat in enumerate(self.natural):
             row = {"run": i + 1, "kind": self.kinds[i]}

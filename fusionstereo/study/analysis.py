@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..kinds.analysis import AnalysisContext
+from ..matching.io import jsonable
 from ..plugin.errors import FusionStereoError
 from .schema import AnalysisSpec, Experiment
 
@@ -118,10 +119,12 @@ def optimum_of(outcomes: list[Outcome], conditions) -> dict[str, dict] | None:
         for p in outcomes:
             if p.analysis != name or p.result is None or p.result.optimum is None:
                 continue
+            # plain numbers: an analysis may hand numpy scalars
+            settings = jsonable(dict(p.result.optimum.settings))
             if p.key in ("all", "pooled"):
-                return {c: dict(p.result.optimum.settings) for c in conditions}
+                return {c: dict(settings) for c in conditions}
             if p.key in conditions:
-                found[p.key] = dict(p.result.optimum.settings)
+                found[p.key] = settings
         return found or None
     return None
 

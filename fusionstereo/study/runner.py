@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..kinds.executor import cores
-from ..matching.io import safe_name
+from ..matching.io import jsonable, safe_name
 from ..plugin.errors import FusionStereoError
 from ..plugin.registry import get_registry
 from .analysis import (
@@ -325,7 +325,7 @@ def _summary(state: StudyState, out: Path) -> Summary:
             if opt is not None:
                 # the first analysis of an experiment that yields an optimum is the one
                 # validation uses; a later one of the same scope is in its own summary table
-                s.optimum.setdefault(f"{exp} ({o.key})", {
+                s.optimum.setdefault(f"{exp} ({o.key})", jsonable({
                     "analysis": o.analysis, "settings": opt.settings, "predicted": opt.predicted,
-                    "score": opt.score, "score_name": opt.score_name})
+                    "score": opt.score, "score_name": opt.score_name}))
     return s

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import copy
 import json
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..matching.conditions import SETS, parse_name
 from ..matching.pipeline import KEYS as PIPELINE_KEYS
 from ..plugin.errors import FusionStereoError
 from ..plugin.params import did_you_mean
-from ..plugin.registry import split_table
+from ..plugin.registry import get_registry, split_table
 from ..stats.factors import Factor, make_factor
 from .binding import Binding, bind_path
 
@@ -136,9 +138,6 @@ def _plugin_table(value, path, where, registry, kind):
 
 def read_study(path, registry=None) -> Study:
     """Parse and validate a study file; raises StudyError (one line) on the first problem."""
-    import tomllib
-
-    from ..plugin.registry import get_registry
     reg = registry or get_registry()
     path = Path(path)
     try:
@@ -248,7 +247,6 @@ def _condition_table(t, path, where, reg) -> dict:
 
 
 def _conditions(data, path, reg) -> tuple[list[str], dict]:
-    from ..matching.conditions import SETS, parse_name
     spec = data.get("conditions", ["11-11"])
     ref = data.get("reference", {"exposure": 1, "illumination": 1})
     if isinstance(ref, str):

@@ -14,12 +14,17 @@ from collections import OrderedDict
 
 import numpy as np
 
+from ..matching.cache import StageCache
+from ..matching.conditions import apply_condition
+from ..matching.metrics import evaluate_pair
+from ..plugin.registry import get_registry
+from .schema import canonical
+
 _caches: dict = {}
 _pairs: OrderedDict = OrderedDict()
 
 
 def _cache(spec):
-    from ..matching.cache import StageCache
     key = (spec.get("enabled", True), spec.get("folder"))
     if key not in _caches:
         _caches[key] = StageCache(max_bytes=1 << 30, folder=spec.get("folder"),
@@ -28,8 +33,6 @@ def _cache(spec):
 
 
 def _pair(task, reg):
-    from ..matching.conditions import apply_condition
-    from .schema import canonical
     key = canonical([task["dataset"], task["pair"], task["condition"], task.get("condition_spec"),
                      task["seed"]])
     if key not in _pairs:
@@ -55,8 +58,6 @@ def decode_map(blob: bytes) -> np.ndarray:
 
 def run_group(task: dict) -> list[dict]:
     """Run every run of ``task``; one result dict per run, in order."""
-    from ..matching.metrics import evaluate_pair
-    from ..plugin.registry import get_registry
     if task.get("threads"):
         os.environ["FUSIONSTEREO_THREADS"] = str(task["threads"])
     reg = get_registry()

@@ -14,8 +14,9 @@ from .checks import (
                      check_rulebase,
                      check_segmenter,
 )
+from .modules import plugin_module
 from .strategies import radiometric_transforms, stereo_pairs, textured_images
 
 __all__ = ["CheckReport", "check_cost", "check_segmenter", "check_rulebase", "check_design",
            "check_plugin", "check_installed", "textured_images", "stereo_pairs",
-           "radiometric_transforms"]
+           "radiometric_transforms", "plugin_module"]

@@ -8,6 +8,7 @@ import pytest
 
 @pytest.fixture
 def fusionstereo_check():
+    # deferred: this module loads in every pytest session; hypothesis only when the fixture runs
     from .checks import check_plugin
 
     def run(kind, plugin, examples=None):

@@ -4,13 +4,13 @@ Images are float32 in [0.15, 0.65] so that the transforms below keep them inside
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from hypothesis import strategies as st
 
 
 def _texture(seed: int, h: int, w: int, color: bool) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    import cv2
     planes = []
     for _ in range(3 if color else 1):
         t = np.zeros((h, w), np.float32)

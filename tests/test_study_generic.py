@@ -1,0 +1,108 @@
+"""The study runner is generic: a third-party analysis provides the summary rows and the optimum
+that validation uses, and a run builds its pipeline once, with nothing built just to check it."""
+import json
+
+import pandas as pd
+
+from fusionstereo import (
+    Analysis,
+    AnalysisResult,
+    Optimum,
+    Param,
+    SummaryTable,
+    hookimpl,
+)
+from fusionstereo.matching import pipeline as pipeline_module
+from fusionstereo.study import run_study
+from fusionstereo.testing import plugin_module
+
+STUDY = """
+[study]
+name = "generic"
+seed = 1
+
+[data]
+dataset = { plugin = "synthetic", width = 96, height = 72, max_disparity = 6, seeds = [0] }
+conditions = ["11-11"]
+
+[pipeline]
+support = { mode = "segments" }
+segmenter = { plugin = "grid", n_segments = 48 }
+costs = { sad = {}, census = {} }
+fuser = { plugin = "mix", inputs = { score = ["census", "sad"] }, weight = 0.5 }
+
+[executor]
+plugin = "serial"
+
+[[experiment]]
+name = "grid"
+design = { plugin = "full-factorial", levels = 3 }
+factors.weight = { path = "pipeline.fuser.weight", low = 0.2, high = 1.0 }
+factors.segments = { path = "pipeline.segmenter.n_segments", levels = [30, 48, 70] }
+responses.error = { metric = "bad-pixel", threshold = 1.0 }
+analyses = [
+  { plugin = "best-observed", margin = 0.0 },
+  { plugin = "validation", model = "interaction", at = ["optimum"] },
+]
+"""
+
+
+class BestObserved(Analysis):
+    """The design run with the lowest mean response, as an optimum (tests only)."""
+
+    name = "best-observed"
+    summary = "the best observed design point"
+    yields_optimum = True
+    parameters = {"margin": Param(float, 0.0, "unused; a parameter the study sets")}
+
+    def run(self, data, factors, responses, out=None, context=None):
+        names = [f.name for f in factors]
+        means = data.groupby(names)[responses[0]].mean()
+        best = means.idxmin()
+        settings = dict(zip(names, best if isinstance(best, tuple) else (best,)))
+        res = AnalysisResult()
+        res.optimum = Optimum(settings, {responses[0]: float(means.min())}, float(means.min()),
+                              "best mean")
+        res.summary_tables["best"] = SummaryTable("Best observed design point (third party)", [
+            {**settings, "mean": float(means.min()), "runs": int(len(data))}])
+        return res
+
+
+def test_a_third_party_analysis_gives_the_summary_row_and_the_optimum(tmp_path, registry):
+    registry.register_module(plugin_module("best_observed_plugin", register_analyses=[BestObserved]),
+                             name="best_observed_plugin")
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    s = run_study(path, tmp_path / "out", quiet=True)
+    assert s.failed == 0 and not s.analysis_errors, (s.failures, s.analysis_errors)
+    opt = s.optimum["grid (11-11)"]
+    assert opt["analysis"] == "best-observed" and opt["score_name"] == "best mean"
+    runs = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv")
+    design = runs[runs["phase"] == "design"]
+    best = design.groupby(["factor:weight", "factor:segments"])["bad1"].mean()
+    assert opt["score"] == best.min()
+    # the validation run was made at that optimum
+    val = runs[runs["phase"] == "validation"]
+    assert len(val) == 1
+    assert (val["factor:weight"].iloc[0], val["factor:segments"].iloc[0]) == best.idxmin()
+    res = json.loads((tmp_path / "out" / "results.json").read_text())
+    rows = res["summary_tables"]["summary_best"]
+    assert rows[0]["experiment"] == "grid" and rows[0]["mean"] == best.min()
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert "Best observed design point (third party)" in html
+    assert "Validation: predicted against observed" in html
+
+
+def test_the_pipeline_is_built_once_per_run_and_never_to_check(tmp_path, monkeypatch):
+    built = []
+    original = pipeline_module.Pipeline.__init__
+
+    def counting(self, *args, **kwargs):
+        built.append(1)
+        original(self, *args, **kwargs)
+    monkeypatch.setattr(pipeline_module.Pipeline, "__init__", counting)
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY.replace('{ plugin = "best-observed", margin = 0.0 },', '"rsm",\n  "desirability",'))
+    s = run_study(path, tmp_path / "out", quiet=True)
+    assert s.failed == 0
+    assert len(built) == s.computed, f"{len(built)} pipelines built for {s.computed} computed runs"
