@@ -4,6 +4,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from numba import njit, prange
 
 from fusionstereo import Fuser, Param, ParameterError, hookimpl
 
@@ -20,6 +21,23 @@ def minmax(values: np.ndarray) -> np.ndarray:
     span = hi - lo
     out = np.where(span > 1e-12, (values - lo) / np.where(span > 1e-12, span, 1.0), 0.5)
     return np.where(np.isnan(values), np.nan, out).astype(np.float32)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _axpy(out, a, w, first):
+    """out = w a (first) or out += w a, elementwise over flat float32 arrays; NaN propagates."""
+    for i in prange(out.size):
+        v = w * a[i]
+        out[i] = v if first else out[i] + v
+
+
+def weighted_mean(arrays, weights) -> np.ndarray:
+    """sum_i w_i a_i as float32 (the weights as given), NaN wherever any a_i is NaN."""
+    out = np.empty(arrays[0].shape, np.float32)
+    flat = out.reshape(-1)
+    for k, (a, w) in enumerate(zip(arrays, weights)):
+        _axpy(flat, np.ascontiguousarray(a, np.float32).reshape(-1), np.float32(w), k == 0)
+    return out
 
 
 def _lookup(scores: dict, name: str, where: str):
@@ -71,7 +89,7 @@ class Mix(Fuser):
                 if any(v < 0 for v in w) or sum(w) <= 0:
                     raise ParameterError(f"{where}: weights must be >= 0 with a positive sum")
                 w = [v / sum(w) for v in w]
-            fused = sum(wi * a.astype(np.float32) for wi, a in zip(w, arrays))
+            fused = weighted_mean(arrays, w)
             out[key] = minmax(fused) if self.normalize == "minmax" else fused
         return out
 
@@ -92,8 +110,8 @@ class WeightedSum(Fuser):
         total = sum(weights.values())
         if total <= 0 or any(v < 0 for v in weights.values()):
             raise ParameterError("fuser 'weighted-sum': weights must be >= 0 with a positive sum")
-        fused = sum(w / total * _lookup(scores, n, "fuser 'weighted-sum'").astype(np.float32)
-                    for n, w in weights.items())
+        fused = weighted_mean([_lookup(scores, n, "fuser 'weighted-sum'") for n in weights],
+                              [w / total for w in weights.values()])
         return {self.output: minmax(fused) if self.normalize == "minmax" else fused}
 
 

@@ -21,10 +21,10 @@ DEFAULT_PIPELINE = {
     "segmenter": {"plugin": "slic", "n_segments": 1500},
     "costs": {"census": {}, "zncc": {}},
     "fuser": {"plugin": "weighted-sum"},          # equal weights over whatever costs are set
-    "selector": {"plugin": "sgm"},
-    "refiners": [{"plugin": "lr-check"}, {"plugin": "weighted-median"}, {"plugin": "plane-fit"},
-                 {"plugin": "median"},
-                 {"plugin": "weighted-median", "only_unknown": False, "radius": 5,
+    "selector": {"plugin": "sgm", "uniqueness": 25.0},
+    "refiners": [{"plugin": "lr-check"}, {"plugin": "weighted-median", "stride": 2},
+                 {"plugin": "plane-fit"}, {"plugin": "median"},
+                 {"plugin": "weighted-median", "only_unknown": False, "radius": 3,
                   "sigma_space": 5.0}],
 }
 

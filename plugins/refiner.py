@@ -117,68 +117,83 @@ class Median(Refiner):
         return out
 
 
-@njit(cache=True, parallel=True)
-def _weighted_median(d, todo, img, radius, colour, spatial, dmin, bins):
-    """At each ``todo`` pixel, the median of the known disparities of its window, each voting
-    with its ``colour`` weight (a table over the L1 colour distance, in 1 / (len - 1) steps of
-    the largest distance, the number of channels) times its ``spatial`` weight, in 1-pixel
-    bins."""
-    H, W = d.shape
-    C = img.shape[2]
-    per_unit = (colour.size - 1) / C
-    out = d.copy()
+@njit(cache=True, nogil=True, parallel=True)
+def _weighted_median(bins, nbins, todo, colour, radius, stride, wcolour, wspace, dmin, out):
+    """At each ``todo`` pixel, the weighted median of the disparity bins of its window (every
+    ``stride``-th row and column): pixel q votes for bins[q] (-1: no vote) with weight
+    wcolour[L1 distance of the 8-bit colours] * wspace[offset]. colour: H x W x 3 uint8."""
+    H, W = bins.shape
     for y in prange(H):
-        hist = np.zeros(bins)
+        hist = np.zeros(nbins, np.float32)
         for x in range(W):
             if not todo[y, x]:
                 continue
             hist[:] = 0.0
-            total = 0.0
-            for yy in range(max(0, y - radius), min(H, y + radius + 1)):
-                for xx in range(max(0, x - radius), min(W, x + radius + 1)):
-                    v = d[yy, xx]
-                    if np.isnan(v):
-                        continue
-                    dc = 0.0
-                    for c in range(C):
-                        dc += abs(img[y, x, c] - img[yy, xx, c])
-                    w = colour[int(dc * per_unit + 0.5)] * spatial[yy - y + radius, xx - x + radius]
-                    k = min(max(int(np.rint(v)) - dmin, 0), bins - 1)
-                    hist[k] += w
-                    total += w
+            total = np.float32(0.0)
+            c0, c1, c2 = np.int32(colour[y, x, 0]), np.int32(colour[y, x, 1]), np.int32(colour[y, x, 2])
+            ylo = y - radius + ((max(0, y - radius) - (y - radius) + stride - 1) // stride) * stride
+            xlo = x - radius + ((max(0, x - radius) - (x - radius) + stride - 1) // stride) * stride
+            yhi, xhi = min(H, y + radius + 1), min(W, x + radius + 1)
+            # neighbours mostly vote for the same bin: sum a run of equal bins in a register
+            # before adding it, instead of waiting on the same memory word vote after vote
+            run_b, run_w = -1, np.float32(0.0)
+            for yy in range(ylo, yhi, stride):
+                brow, crow = bins[yy], colour[yy]
+                srow = wspace[yy - y + radius]
+                for xx in range(xlo, xhi, stride):
+                    b = brow[xx]
+                    if b >= 0:
+                        dist = (abs(c0 - np.int32(crow[xx, 0])) + abs(c1 - np.int32(crow[xx, 1]))
+                                + abs(c2 - np.int32(crow[xx, 2])))
+                        w = wcolour[dist] * srow[xx - x + radius]
+                        if b == run_b:
+                            run_w += w
+                        else:
+                            if run_b >= 0:
+                                hist[run_b] += run_w
+                                total += run_w
+                            run_b, run_w = b, w
+            if run_b >= 0:
+                hist[run_b] += run_w
+                total += run_w
             if total <= 0.0:
                 continue
-            acc = 0.0
-            for k in range(bins):
+            half = np.float32(0.5) * total
+            acc = np.float32(0.0)
+            for k in range(nbins):
                 acc += hist[k]
-                if acc >= 0.5 * total:
+                if acc >= half:
                     out[y, x] = k + dmin
                     break
-    return out
 
 
 def weighted_median(d: np.ndarray, image: np.ndarray, todo: np.ndarray, radius: int,
-                    sigma_colour: float, sigma_space: float) -> np.ndarray:
+                    sigma_colour: float, sigma_space: float, stride: int = 1) -> np.ndarray:
     """Colour-weighted median of ``d`` (H x W, NaN unknown) at the ``todo`` pixels.
 
-    A window pixel q votes for its disparity, rounded to whole pixels, with weight
-    exp(-|I(p) - I(q)|_1 / sigma_colour - |p - q| / sigma_space): image colour in [0, 1]
-    summed over channels, distance in pixels. Pixels without a known vote keep their value.
+    A window pixel q (every ``stride``-th row and column of the (2 radius + 1)^2 window)
+    votes for its disparity, rounded to whole pixels, with weight
+    exp(-|I(p) - I(q)|_1 / sigma_colour - |p - q| / sigma_space): colours compared at 8-bit
+    precision, in [0, 1] units summed over channels; distance in pixels. Pixels without a
+    known vote keep their value.
     """
     known = d[np.isfinite(d)]
     if known.size == 0 or not todo.any():
         return d.copy()
     dmin = int(np.floor(known.min()))
-    bins = int(np.ceil(known.max())) - dmin + 1
+    nbins = int(np.ceil(known.max())) - dmin + 1
+    bins = np.where(np.isfinite(d), np.clip(np.rint(np.nan_to_num(d)) - dmin, 0, nbins - 1), -1)
+    colour = np.zeros(image.shape[:2] + (3,), np.uint8)     # grey: one channel, two zeros
     img = image if image.ndim == 3 else image[..., None]
+    colour[..., :img.shape[2]] = np.rint(np.clip(img[..., :3], 0.0, 1.0) * 255)
     yy, xx = np.mgrid[-radius:radius + 1, -radius:radius + 1]
-    spatial = np.exp(-np.hypot(yy, xx) / sigma_space)
-    # the colour weight from a table: exp dominated the time; steps of 1/4096 of the largest
-    # distance move a weight by under 2 % at the default sigma
-    colour = np.exp(-np.linspace(0.0, img.shape[2], 4096 * img.shape[2] + 1) / sigma_colour)
-    return _weighted_median(np.ascontiguousarray(d, np.float32), np.ascontiguousarray(todo),
-                            np.ascontiguousarray(np.clip(img, 0.0, 1.0), np.float32), radius,
-                            colour, spatial, dmin, bins)
+    wspace = np.exp(-np.hypot(yy, xx) / sigma_space).astype(np.float32)
+    # the colour weight from a table over the integer L1 distance of 8-bit colours
+    wcolour = np.exp(-np.arange(3 * 255 + 1) / 255.0 / sigma_colour).astype(np.float32)
+    out = np.ascontiguousarray(d, np.float32).copy()
+    _weighted_median(bins.astype(np.int16), nbins, np.ascontiguousarray(todo), colour, radius,
+                     stride, wcolour, wspace, dmin, out)
+    return out
 
 
 class WeightedMedian(Refiner):
@@ -201,6 +216,8 @@ class WeightedMedian(Refiner):
                              "by 1/e", min=1e-6),
         "only_unknown": Param(bool, True, "fill unknown pixels only (after a background row "
                               "fill); false filters every pixel"),
+        "stride": Param(int, 1, "votes from every stride-th row and column of the window (2: "
+                        "a quarter of the work, for wide windows)", min=1, max=8),
     }
 
     def refine(self, disparity, context):
@@ -210,7 +227,7 @@ class WeightedMedian(Refiner):
         else:
             todo, d = np.ones(disparity.shape, bool), disparity
         return weighted_median(d, context.pair.left, todo, self.radius, self.sigma_colour,
-                               self.sigma_space)
+                               self.sigma_space, self.stride)
 
 
 @njit(cache=True)

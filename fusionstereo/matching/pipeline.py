@@ -149,13 +149,20 @@ class Pipeline:
         lap("select")
         if refine and self.refiners:
             right_cache = {}
+            # the selector's own right-view disparities, read from the same volume, when
+            # every cost's scores serve the right view too; else the mirrored pair's match
+            from_volume = "right" in extras and all(
+                getattr(c, "right_view", True) for c in self.costs.values())
 
             def right_disparity():
                 if "d" not in right_cache:
-                    flipped = StereoPair(np.ascontiguousarray(pair.right[:, ::-1]),
-                                         np.ascontiguousarray(pair.left[:, ::-1]),
-                                         pair.disparities, name=pair.name + "-flipped")
-                    right_cache["d"] = self.run(flipped, refine=False).values[:, ::-1].copy()
+                    if from_volume:
+                        right_cache["d"] = extras["right"]
+                    else:
+                        flipped = StereoPair(np.ascontiguousarray(pair.right[:, ::-1]),
+                                             np.ascontiguousarray(pair.left[:, ::-1]),
+                                             pair.disparities, name=pair.name + "-flipped")
+                        right_cache["d"] = self.run(flipped, refine=False).values[:, ::-1].copy()
                 return right_cache["d"]
 
             ctx = RefineContext(pair, seg, right_disparity, seed=self.seed,

@@ -6,14 +6,27 @@ over a window around each pixel, optionally cut to the pixel's segment with cros
 arms (pixel mode). Left pixel x pairs with right pixel x - d; columns where x - d falls
 outside the right image are excluded and counted, so a score can be NaN where too little of
 its region lands inside the right image.
+
+Two ways in:
+
+- :class:`Aggregator` ``.sum(terms, d)`` sums K x H x W term planes of one disparity (the
+  generic path that :class:`fusionstereo.TermCost` uses for any cost);
+- the row helpers (``hsum_cols``, ``hcount_cols``, ``vsum_cols``, ``scatter_row``) are numba
+  functions that a cost's own fused kernel calls while it computes its terms row by row, so
+  that no term plane is ever written to memory (the built-in costs do this).
+
+A pixel's window is described by four arms (left, right, up, down, each 0..r pixels): its
+support is the union of the horizontal arms of the pixels on its vertical arm (cross-based
+support, Zhang et al. 2009). An unbounded (2r + 1)^2 window is the case of full arms cut at
+the image's edges.
 """
 from __future__ import annotations
 
-import cv2
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)  # ITU-R BT.601
+SEGMENTS, PIXELS = 0, 1   # mode codes the fused kernels take
 
 
 def grey(img: np.ndarray) -> np.ndarray:
@@ -47,9 +60,12 @@ def segment_sums(terms, labels, n, x0, x1):
 
 @njit(cache=True, nogil=True)
 def cross_arms(labels, radius):
-    """Arm lengths (left, right, up, down) per pixel: up to ``radius`` within the same label."""
+    """Arm lengths (left, right, up, down) per pixel: up to ``radius`` within the same label.
+
+    Returns int8, 4 x H x W (``radius`` at most 127).
+    """
     H, W = labels.shape
-    arms = np.zeros((4, H, W), np.int32)
+    arms = np.zeros((4, H, W), np.int8)
     for y in range(H):
         for x in range(W):
             lab = labels[y, x]
@@ -72,45 +88,93 @@ def cross_arms(labels, radius):
     return arms
 
 
-@njit(cache=True, nogil=True)
-def cross_sums(terms, arms, x0, x1):
-    """Sum terms (K x H x W) over each pixel's cross-based support -> (K+1) x H x W.
+def box_arms(height: int, width: int, radius: int) -> np.ndarray:
+    """Arms of an unbounded (2r + 1)^2 window cut at the image's edges: int8, 4 x H x W."""
+    xs, ys = np.arange(width), np.arange(height)
+    arms = np.empty((4, height, width), np.int8)
+    arms[0] = np.minimum(radius, xs)[None, :]
+    arms[1] = np.minimum(radius, width - 1 - xs)[None, :]
+    arms[2] = np.minimum(radius, ys)[:, None]
+    arms[3] = np.minimum(radius, height - 1 - ys)[:, None]
+    return arms
 
-    The support of p is the union of the horizontal arms of the pixels on p's vertical arm.
-    Columns outside [x0, x1) contribute nothing; the last plane counts the pixels summed.
-    """
+
+# -- row helpers for fused kernels ----------------------------------------------------------
+# Loops run from 0 over views: numba then omits its negative-index wraparound check, and LLVM
+# vectorises them (5 to 6 times faster than indexing with x + j). Each helper fills output
+# columns [c0, c1) of a row; arms are int8.
+@njit(cache=True, nogil=True, inline="always")
+def hsum_cols(t, left, right, r, x0, x1, c0, c1, out):
+    """out[x] = sum of t over pixel x's horizontal arm, columns [x0, x1) only, for x in
+    [c0, c1)."""
+    out[c0:c1] = 0.0
+    for j in range(-r, r + 1):
+        lo = max(c0, x0 - j)
+        hi = min(c1, x1 - j)
+        if hi <= lo:
+            continue
+        o, v, a, b = out[lo:hi], t[lo + j:hi + j], left[lo:hi], right[lo:hi]
+        nj, jj = np.int8(-j), np.int8(j)
+        for x in range(hi - lo):
+            o[x] += v[x] if (a[x] >= nj) & (b[x] >= jj) else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def hcount_cols(left, right, r, x0, x1, c0, c1, out):
+    """out[x] = number of pixels of x's horizontal arm in columns [x0, x1), x in [c0, c1)."""
+    out[c0:c1] = 0.0
+    for j in range(-r, r + 1):
+        lo = max(c0, x0 - j)
+        hi = min(c1, x1 - j)
+        if hi <= lo:
+            continue
+        o, a, b = out[lo:hi], left[lo:hi], right[lo:hi]
+        nj, jj = np.int8(-j), np.int8(j)
+        for x in range(hi - lo):
+            o[x] += 1.0 if (a[x] >= nj) & (b[x] >= jj) else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def vsum_cols(ring, y, up, down, r, height, k, c0, c1, out):
+    """out[x] = sum over row y's vertical arms of the horizontal sums ``ring[row % R, k]``,
+    for x in [c0, c1)."""
+    R = ring.shape[0]
+    o, u, dn = out[c0:c1], up[c0:c1], down[c0:c1]
+    o[:] = 0.0
+    for j in range(-r, r + 1):
+        yy = y + j
+        if yy < 0 or yy >= height:
+            continue
+        h = ring[yy % R, k, c0:c1]
+        nj, jj = np.int8(-j), np.int8(j)
+        for x in range(c1 - c0):
+            o[x] += h[x] if (u[x] >= nj) & (dn[x] >= jj) else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def scatter_row(trow, K, labels, x0, x1, acc):
+    """acc[s, k] += trow[k, x] for the pixels x in [x0, x1) of segment s (k < K)."""
+    for x in range(x0, x1):
+        s = labels[x]
+        for k in range(K):
+            acc[s, k] += trow[k, x]
+
+
+# -- the generic path -----------------------------------------------------------------------
+@njit(cache=True, nogil=True, parallel=True)
+def window_sums(terms, arms, r, x0, x1):
+    """Sum terms (K x H x W) over each pixel's support, columns [x0, x1) only ->
+    (K+1) x H x W float64, the last plane counting the pixels summed."""
     K, H, W = terms.shape
-    out = np.zeros((K + 1, H, W), np.float32)
-    row = np.zeros(W + 1, np.float64)
-    # vertical prefix sums of the horizontal sums, row by row (contiguous access)
-    q = np.zeros((H + 1, W), np.float64)
-    for k in range(K + 1):
-        for y in range(H):
-            row[0] = 0.0
-            for x in range(W):
-                v = 0.0
-                if x >= x0 and x < x1:
-                    v = 1.0 if k == K else terms[k, y, x]
-                row[x + 1] = row[x] + v
-            for x in range(W):
-                q[y + 1, x] = q[y, x] + row[x + arms[1, y, x] + 1] - row[x - arms[0, y, x]]
-        for y in range(H):
-            for x in range(W):
-                out[k, y, x] = q[y + arms[3, y, x] + 1, x] - q[y - arms[2, y, x], x]
-    return out
-
-
-def box_sums(terms: np.ndarray, radius: int, x0: int, x1: int) -> np.ndarray:
-    """Sum terms (K x H x W) over (2r+1)^2 windows, columns [x0, x1) only -> (K+1) x H x W."""
-    K, H, W = terms.shape
-    out = np.empty((K + 1, H, W), np.float32)
-    size = (2 * radius + 1, 2 * radius + 1)
-    mask = np.zeros((H, W), np.float32)
-    mask[:, x0:x1] = 1.0
-    for k in range(K):
-        plane = terms[k] * mask if (x0 > 0 or x1 < W) else terms[k]
-        out[k] = cv2.boxFilter(plane, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    out[K] = cv2.boxFilter(mask, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    rows = np.empty((H, K + 1, W), np.float64)
+    out = np.empty((K + 1, H, W), np.float64)
+    for y in prange(H):
+        for k in range(K):
+            hsum_cols(terms[k, y], arms[0, y], arms[1, y], r, x0, x1, 0, W, rows[y, k])
+        hcount_cols(arms[0, y], arms[1, y], r, x0, x1, 0, W, rows[y, K])
+    for y in prange(H):
+        for k in range(K + 1):
+            vsum_cols(rows, y, arms[2, y], arms[3, y], r, H, k, 0, W, out[k, y])
     return out
 
 
@@ -119,6 +183,8 @@ class Aggregator:
 
     ``totals`` is the number of pixels in each region when nothing is cut off by the right
     image border; ``min_overlap`` of it must be matched for a score to be defined.
+    ``mode_code``, ``labels``, ``n``, ``arms``, ``radius`` and ``totals`` are what a fused
+    kernel takes (labels and arms are 1 x 1 placeholders where the mode does not use them).
     """
 
     def __init__(self, support, shape: tuple[int, int]):
@@ -126,18 +192,25 @@ class Aggregator:
         self.shape = shape
         H, W = shape
         self.mode = support.mode
+        self.radius = int(support.radius)
+        self.labels = np.zeros((1, 1), np.int32)
+        self.arms = np.zeros((4, 1, 1), np.int8)
+        self.n = 0
         if self.mode == "segments":
             if support.segmentation is None:
                 raise ValueError("segment support needs a segmentation")
+            self.mode_code = SEGMENTS
             self.labels = np.ascontiguousarray(support.segmentation.labels, dtype=np.int32)
             self.n = support.segmentation.n
             self.totals = np.bincount(self.labels.ravel(), minlength=self.n).astype(np.float64)
         elif self.mode == "pixels":
-            self.arms = None
+            self.mode_code = PIXELS
             if support.bounded and support.segmentation is not None:
                 labels = np.ascontiguousarray(support.segmentation.labels, dtype=np.int32)
-                self.arms = cross_arms(labels, int(support.radius))
-            self.totals = self.sum(np.zeros((0, H, W), np.float32), 0)[-1]
+                self.arms = cross_arms(labels, self.radius)
+            else:
+                self.arms = box_arms(H, W, self.radius)
+            self.totals = window_sums(np.zeros((0, H, W), np.float32), self.arms, self.radius, 0, W)[0]
         else:
             raise ValueError(f"support mode {self.mode!r}: 'segments' or 'pixels' expected")
 
@@ -145,14 +218,17 @@ class Aggregator:
     def region_shape(self) -> tuple[int, ...]:
         return (self.n,) if self.mode == "segments" else self.shape
 
+    def volume(self, n_disparities: int) -> np.ndarray:
+        """An empty float32 score volume, D x regions."""
+        return np.empty((n_disparities,) + self.region_shape, np.float32)
+
     def sum(self, terms: np.ndarray, d: int) -> np.ndarray:
-        """(K x H x W) terms at disparity d -> (K+1) x regions sums, last = matched count."""
+        """(K x H x W) terms at disparity d -> (K+1) x regions sums (float64), last = matched
+        count."""
         x0, x1 = valid_columns(self.shape[1], d)
         if self.mode == "segments":
             return segment_sums(terms, self.labels, self.n, x0, x1)
-        if self.arms is not None:
-            return cross_sums(terms, self.arms, x0, x1)
-        return box_sums(terms, int(self.support.radius), x0, x1)
+        return window_sums(np.ascontiguousarray(terms, np.float32), self.arms, self.radius, x0, x1)
 
     def undefined(self, count: np.ndarray) -> np.ndarray:
         """Regions with too little of themselves inside the right image."""

@@ -5,39 +5,37 @@ from numba import njit, prange
 
 from fusionstereo import Param, ParameterError, TermCost, grey, odd
 
+from . import kernels
+from .kernels import popcount64
+
 
 @njit(cache=True, nogil=True, parallel=True)
 def census_codes(img, ry, rx):
     """Bit i of pixel p is 1 where neighbour i of the (2ry+1)x(2rx+1) window is darker than p.
 
-    Borders replicate the edge pixels. At most 64 neighbours.
+    Neighbours are numbered row by row, skipping the centre. Borders replicate the edge
+    pixels. At most 64 neighbours.
     """
     H, W = img.shape
     codes = np.zeros((H, W), np.uint64)
+    pad = np.empty((H, W + 2 * rx), np.float32)     # rows with replicated ends
     for y in prange(H):
-        for x in range(W):
-            c = img[y, x]
-            code = np.uint64(0)
-            bit = np.uint64(0)
-            for dy in range(-ry, ry + 1):
-                yy = min(max(y + dy, 0), H - 1)
-                for dx in range(-rx, rx + 1):
-                    if dy == 0 and dx == 0:
-                        continue
-                    xx = min(max(x + dx, 0), W - 1)
-                    if img[yy, xx] < c:
-                        code |= np.uint64(1) << bit
-                    bit += np.uint64(1)
-            codes[y, x] = code
+        pad[y, rx:rx + W] = img[y]
+        pad[y, :rx] = img[y, 0]
+        pad[y, rx + W:] = img[y, W - 1]
+    for y in prange(H):
+        code, centre = codes[y], img[y]
+        bit = np.uint64(0)
+        for dy in range(-ry, ry + 1):
+            row = pad[min(max(y + dy, 0), H - 1)]
+            for dx in range(-rx, rx + 1):
+                if dy == 0 and dx == 0:
+                    continue
+                nb = row[rx + dx:rx + dx + W]       # the neighbour of every x (a view from 0)
+                for x in range(W):
+                    code[x] |= np.uint64(nb[x] < centre[x]) << bit
+                bit += np.uint64(1)
     return codes
-
-
-@njit(cache=True, nogil=True)
-def popcount64(v):
-    v = v - ((v >> np.uint64(1)) & np.uint64(0x5555555555555555))
-    v = (v & np.uint64(0x3333333333333333)) + ((v >> np.uint64(2)) & np.uint64(0x3333333333333333))
-    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-    return (v * np.uint64(0x0101010101010101)) >> np.uint64(56)
 
 
 @njit(cache=True, nogil=True)
@@ -98,6 +96,11 @@ class Census(TermCost):
     def terms(self, fl, fr, d, out):
         hamming_terms(fl, fr, d, out)
 
+    def score(self, left, right, disparities, support):
+        # the fused kernel; terms and finish are the reference it is tested against
+        return kernels.score(kernels.hamming_scores, self.features(left), self.features(right),
+                             disparities, support, left.shape[:2], float(self.bits))
+
     def finish(self, sums, n):
         return 1.0 - sums[0] / n / self.bits
 
@@ -133,3 +136,9 @@ class Rank(TermCost):
 
     def finish(self, sums, n):
         return 1.0 - sums[0] / n / self.size
+
+    def score(self, left, right, disparities, support):
+        # the ranks' absolute difference through the difference kernel, scored 1 - mean / size
+        return kernels.score(kernels.difference_scores, self.features(left)[None],
+                             self.features(right)[None], disparities, support, left.shape[:2],
+                             kernels.ABS, 1.0, 1, float(self.size))

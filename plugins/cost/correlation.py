@@ -4,6 +4,7 @@ from numba import njit
 
 from fusionstereo import TermCost
 
+from . import kernels
 from .features import channels
 
 
@@ -38,12 +39,19 @@ def moment_terms(fl, fr, d, out):
 class _Moments(TermCost):
     n_terms = 5
     parameters = {}
+    zero_mean = False
 
     def features(self, image):
         return channels(image, "grey")
 
     def terms(self, fl, fr, d, out):
         moment_terms(fl, fr, d, out)
+
+    def score(self, left, right, disparities, support):
+        # the fused kernel; terms and finish above are the reference it is tested against
+        fl, fr = self.features(left)[0], self.features(right)[0]
+        return kernels.score(kernels.moment_scores, fl, fr, disparities, support, left.shape[:2],
+                             self.zero_mean, fixed=np.stack([fl, fl * fl]))
 
 
 class NCC(_Moments):
@@ -67,12 +75,15 @@ class ZNCC(_Moments):
     """Zero-mean normalised cross-correlation z in [-1, 1], mapped to (1 + z) / 2.
 
     Invariant to bias and gain on either view. A region of one pixel, or flat in either view
-    (variance below 1e-10 per pixel), has no defined correlation and scores 0.5.
+    (grey-level variance at most 1e-6 per pixel, the rounding of float32 sums; one 8-bit grey
+    level of difference in a 3 x 3 window gives 1.4e-5), has no defined correlation and
+    scores 0.5.
     """
 
     name = "zncc"
     summary = "zero-mean normalised cross-correlation as (1+z)/2; bias- and gain-invariant"
     invariances = frozenset({"bias", "gain"})
+    zero_mean = True
 
     def finish(self, sums, n):
         s = sums.astype(np.float64)
@@ -81,6 +92,6 @@ class ZNCC(_Moments):
         cov = s[4] - s[0] * s[1] / n
         # a single pixel has no correlation: without n < 2 its zero variance would come
         # out as rounding noise of either sign
-        flat = (n < 2) | (vl <= 1e-10 * n) | (vr <= 1e-10 * n)
+        flat = (n < 2) | (vl <= kernels.FLAT * n) | (vr <= kernels.FLAT * n)
         z = cov / np.sqrt(np.maximum(vl * vr, 1e-300))
         return np.where(flat, 0.5, 0.5 * (1.0 + np.clip(z, -1.0, 1.0)))

@@ -10,6 +10,7 @@ from numba import njit
 
 from fusionstereo import Param, TermCost
 
+from . import kernels
 from .features import COLOR, channels
 
 
@@ -42,9 +43,9 @@ def sq_terms(fl, fr, d, out):
 
 @njit(cache=True, nogil=True)
 def bt_terms(fl, fr, d, out):
-    """Birchfield-Tomasi: fl, fr are (C, 3, H, W) stacks of I, I_min, I_max."""
-    C = fl.shape[0]
-    H, W = fl.shape[2], fl.shape[3]
+    """Birchfield-Tomasi: fl, fr are 3C x H x W, the C channels' I, then I_min, then I_max."""
+    C = fl.shape[0] // 3
+    H, W = fl.shape[1], fl.shape[2]
     x0 = max(0, d)
     x1 = min(W, W + d)
     for y in range(H):
@@ -52,19 +53,27 @@ def bt_terms(fl, fr, d, out):
             a = 0.0
             xr = x - d
             for c in range(C):
-                il = fl[c, 0, y, x]
-                ir = fr[c, 0, y, xr]
-                dlr = max(0.0, il - fr[c, 2, y, xr], fr[c, 1, y, xr] - il)
-                drl = max(0.0, ir - fl[c, 2, y, x], fl[c, 1, y, x] - ir)
+                il = fl[c, y, x]
+                ir = fr[c, y, xr]
+                dlr = max(0.0, il - fr[2 * C + c, y, xr], fr[C + c, y, xr] - il)
+                drl = max(0.0, ir - fl[2 * C + c, y, x], fl[C + c, y, x] - ir)
                 a += min(dlr, drl)
             out[0, y, x] = a / C
 
 
 class _Difference(TermCost):
     n_terms = 1
+    op = kernels.ABS        # the per-pixel term of the fused kernel
+    factor = 1.0
 
     def finish(self, sums, n):
         return np.exp(-(sums[0] / n) / self.scale)
+
+    def score(self, left, right, disparities, support):
+        # the fused kernel; terms and finish are the reference it is tested against
+        return kernels.score(kernels.difference_scores, self.features(left), self.features(right),
+                             disparities, support, left.shape[:2], self.op, self.factor, 0,
+                             float(self.scale))
 
 
 class SAD(_Difference):
@@ -90,6 +99,7 @@ class SSD(_Difference):
 
     name = "ssd"
     summary = "mean squared difference as exp(-m/scale); no radiometric invariance"
+    op = kernels.SQUARE
     parameters = {
         "scale": Param(float, 0.01, "mean squared difference at which the similarity is 1/e",
                        min=1e-9),
@@ -112,6 +122,7 @@ class BT(_Difference):
 
     name = "bt"
     summary = "Birchfield-Tomasi sampling-insensitive difference as exp(-m/scale)"
+    op = kernels.BT
     parameters = {
         "scale": Param(float, 0.1, "mean dissimilarity at which the similarity is 1/e",
                        min=1e-6),
@@ -125,7 +136,7 @@ class BT(_Difference):
         hl, hr = 0.5 * (c + left), 0.5 * (c + right)
         lo = np.minimum(c, np.minimum(hl, hr))
         hi = np.maximum(c, np.maximum(hl, hr))
-        return np.ascontiguousarray(np.stack([c, lo, hi], axis=1), dtype=np.float32)
+        return np.ascontiguousarray(np.concatenate([c, lo, hi]), dtype=np.float32)
 
     def terms(self, fl, fr, d, out):
         bt_terms(fl, fr, d, out)
@@ -141,6 +152,7 @@ class GradientSAD(_Difference):
     name = "gradient-sad"
     summary = "SAD of Sobel gradients as exp(-m/scale); bias-invariant"
     invariances = frozenset({"bias"})
+    factor = 2.0
     parameters = {
         "scale": Param(float, 0.05, "mean gradient difference at which the similarity is 1/e",
                        min=1e-6),

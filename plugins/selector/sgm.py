@@ -1,4 +1,14 @@
-"""Semi-global matching (Hirschmueller, PAMI 2008) as a selector on a fused score volume."""
+"""Semi-global matching (Hirschmueller, PAMI 2008) as a selector on a fused score volume.
+
+The volume of similarities (D x H x W) becomes 8-bit costs, disparity fastest in memory
+(H x W x D), as SGM implementations store them: cost = round((1 - similarity) * 255), NaN
+costing 255. Path costs are int16 (below 255 + p2) and their sum over the paths uint16, so a
+6-megapixel pair with 256 disparities needs about 4.5 GB. The loops over disparities are contiguous and
+vectorise; rows (or the pixels of a row, for the vertical and diagonal paths) run in parallel.
+
+The right view's disparities come from the same sums (Hirschmueller's section 3.4): right
+pixel x matches left pixel x + d, so its disparity is the d that minimises S(x + d, d).
+"""
 from __future__ import annotations
 
 import numpy as np
@@ -8,90 +18,237 @@ from fusionstereo import Param, ParameterError, Selector
 
 from .wta import best_of
 
-
-@njit(cache=True, inline="always")
-def _step(cost, prev, cur, D, p1, p2):
-    m = prev[0]
-    for d in range(1, D):
-        if prev[d] < m:
-            m = prev[d]
-    for d in range(D):
-        best = prev[d]
-        if d > 0 and prev[d - 1] + p1 < best:
-            best = prev[d - 1] + p1
-        if d < D - 1 and prev[d + 1] + p1 < best:
-            best = prev[d + 1] + p1
-        if m + p2 < best:
-            best = m + p2
-        cur[d] = cost[d] + best - m
+COST_SCALE = 255           # the cost of similarity 0 (and of an undefined score)
+PAD = np.int16(30000)      # pads the path costs beyond the disparity range (they stay < 400)
 
 
-@njit(cache=True, parallel=True)
-def _rows(C, total, p1, p2, reverse):
-    """Paths along the last axis (left to right, or back); on transposed views, columns."""
-    D, H, W = C.shape
+@njit(cache=True, nogil=True, parallel=True)
+def quantise_costs(sim, scale, out):
+    """sim (D x H x W float32, NaN undefined) -> out (H x W x D uint8) costs; returns the
+    H x W mask of pixels with at least one defined score."""
+    D, H, W = sim.shape
+    defined = np.zeros((H, W), np.bool_)
     for y in prange(H):
-        prev = np.empty(D, np.float32)
-        cur = np.empty(D, np.float32)
-        cost = np.empty(D, np.float32)
-        for i in range(W):
-            x = W - 1 - i if reverse else i
-            for d in range(D):
-                cost[d] = C[d, y, x]
-            if i == 0:
-                for d in range(D):
-                    cur[d] = cost[d]
+        row = out[y]
+        dy = defined[y]
+        for d in range(D):
+            s = sim[d, y]
+            for x in range(W):
+                v = s[x]
+                if np.isnan(v):
+                    row[x, d] = scale
+                else:
+                    c = (1.0 - min(max(v, 0.0), 1.0)) * scale + 0.5
+                    row[x, d] = np.uint8(c)
+                    dy[x] = True
+    return defined
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _path_step(c, prev, cur, acc, p1, p2):
+    """cur[d] = c[d] + min(prev[d], prev[d -+ 1] + p1, min(prev) + p2) - min(prev), added to
+    acc. prev and cur are int16, padded (entry d + 1; entries 0 and D + 1 are PAD)."""
+    D = c.shape[0]
+    mid, lo, hi, out = prev[1:D + 1], prev[0:D], prev[2:D + 2], cur[1:D + 1]
+    m = mid[0]
+    for d in range(D):
+        m = min(m, mid[d])
+    jump = np.int16(m + p2)
+    for d in range(D):
+        best = min(min(mid[d], jump), np.int16(min(lo[d], hi[d]) + p1))
+        v = np.int16(np.int16(c[d]) + best - m)
+        out[d] = v
+        acc[d] = np.uint16(acc[d] + v)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _path_start(c, cur, acc):
+    D = c.shape[0]
+    out = cur[1:D + 1]
+    for d in range(D):
+        v = np.int16(c[d])
+        out[d] = v
+        acc[d] = np.uint16(acc[d] + v)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def horizontal_paths(C, S, p1, p2):
+    """S = the left-to-right plus the right-to-left path costs (S is overwritten).
+
+    A path along a row is a chain of dependent steps; a thread walks BLOCK rows side by side
+    so that their independent chains overlap in the processor."""
+    H, W, D = C.shape
+    BLOCK = 8
+    for b in prange((H + BLOCK - 1) // BLOCK):
+        y0, y1 = b * BLOCK, min(H, b * BLOCK + BLOCK)
+        prev = np.full((BLOCK, D + 2), PAD, np.int16)
+        cur = np.full((BLOCK, D + 2), PAD, np.int16)
+        for y in range(y0, y1):
+            S[y] = 0
+        for step in (1, -1):
+            x = 0 if step == 1 else W - 1
+            for y in range(y0, y1):
+                _path_start(C[y, x], cur[y - y0], S[y, x])
+            for i in range(1, W):
+                prev, cur = cur, prev
+                x += step
+                for y in range(y0, y1):
+                    _path_step(C[y, x], prev[y - y0], cur[y - y0], S[y, x], p1, p2)
+            prev, cur = cur, prev
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _sweep_row(C, S, y, first, prev, cur, dirs, p1, p2):
+    """One row of the vertical and diagonal paths of a sweep: for each pixel, the paths
+    coming from the previous row (pixels x + dirs[k] of ``prev[k]``)."""
+    H, W, D = C.shape
+    for x in prange(W):
+        c, acc = C[y, x], S[y, x]
+        for k in range(dirs.size):
+            xp = x + dirs[k]
+            if first or xp < 0 or xp >= W:
+                _path_start(c, cur[k, x], acc)
             else:
-                _step(cost, prev, cur, D, p1, p2)
-            for d in range(D):
-                total[d, y, x] += cur[d]
-                prev[d] = cur[d]
+                _path_step(c, prev[k, xp], cur[k, x], acc, p1, p2)
 
 
-@njit(cache=True)
-def _diagonal(C, total, p1, p2, dy, dx):
-    """Path along (dy, dx) with dy = +-1, dx = +-1; every pixel visited once."""
-    D, H, W = C.shape
-    prev_row = np.empty((W, D), np.float32)
-    cur_row = np.empty((W, D), np.float32)
-    cost = np.empty(D, np.float32)
+@njit(cache=True, nogil=True)
+def vertical_paths(C, S, p1, p2, down, dirs):
+    """Add the paths that come from the row above (``down``) or below, one per entry of
+    ``dirs``: -1 from the upper (lower) left, 0 straight, 1 from the upper (lower) right."""
+    H, W, D = C.shape
+    prev = np.full((dirs.size, W, D + 2), PAD, np.int16)
+    cur = np.full((dirs.size, W, D + 2), PAD, np.int16)
     for i in range(H):
-        y = i if dy > 0 else H - 1 - i
-        for x in range(W):
-            xp = x - dx
-            for d in range(D):
-                cost[d] = C[d, y, x]
-            if i == 0 or xp < 0 or xp >= W:
-                for d in range(D):
-                    cur_row[x, d] = cost[d]
-            else:
-                _step(cost, prev_row[xp], cur_row[x], D, p1, p2)
-            for d in range(D):
-                total[d, y, x] += cur_row[x, d]
-        for x in range(W):
-            for d in range(D):
-                prev_row[x, d] = cur_row[x, d]
+        y = i if down else H - 1 - i
+        _sweep_row(C, S, y, i == 0, prev, cur, dirs, p1, p2)
+        prev, cur = cur, prev
 
 
-def aggregate(similarity: np.ndarray, p1: float, p2: float, paths: int) -> np.ndarray:
-    """Sum over paths of the SGM path costs of cost = 1 - similarity (NaN -> 1)."""
-    C = np.ascontiguousarray(np.where(np.isnan(similarity), 1.0, 1.0 - similarity), np.float32)
-    total = np.zeros_like(C)
-    Ct, tt = C.transpose(0, 2, 1), total.transpose(0, 2, 1)
-    for reverse in (False, True):
-        _rows(C, total, p1, p2, reverse)
-        _rows(Ct, tt, p1, p2, reverse)
-    if paths == 8:
-        for dy, dx in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            _diagonal(C, total, p1, p2, dy, dx)
-    return total
+@njit(cache=True, nogil=True, parallel=True)
+def winners(S, ds, defined, ratio, diagonal):
+    """Left disparities argmin_d S(x, d) (ties: the smaller disparity), NaN where nothing is
+    defined or where the best sum does not beat every sum more than one disparity away by
+    ``ratio`` (best * (1 + ratio) < second best, as OpenCV's uniquenessRatio; 0: no test);
+    the winner's sum and its neighbours' (3 x H x W, for sub-pixel refinement); with
+    ``diagonal``, right disparities argmin_d S(x + d, d) (Hirschmueller's section 3.4)."""
+    H, W, D = S.shape
+    left = np.full((H, W), np.nan, np.float32)
+    right = np.full((H, W), np.nan, np.float32)
+    around = np.full((3, H, W), np.nan, np.float32)
+    for y in prange(H):
+        for x in range(W):
+            if not defined[y, x]:
+                continue
+            s = S[y, x]
+            best = s[0]
+            for d in range(1, D):
+                best = min(best, s[d])
+            arg = 0
+            while s[arg] != best:
+                arg += 1
+            if ratio > 0:
+                second = np.uint16(65535)
+                for d in range(0, max(0, arg - 1)):
+                    second = min(second, s[d])
+                for d in range(min(D, arg + 2), D):
+                    second = min(second, s[d])
+                if not np.float64(best) * (1.0 + ratio) < np.float64(second):
+                    continue
+            left[y, x] = ds[arg]
+            around[1, y, x] = best
+            if 0 < arg < D - 1:
+                around[0, y, x] = s[arg - 1]
+                around[2, y, x] = s[arg + 1]
+        if diagonal:
+            for xr in range(W):
+                top, arg = np.int64(1 << 40), -1
+                for i in range(D):
+                    x = xr + ds[i]
+                    if x < 0 or x >= W or not defined[y, x]:
+                        continue
+                    v = np.int64(S[y, x, i])
+                    if v < top:
+                        top, arg = v, i
+                if arg >= 0:
+                    right[y, xr] = ds[arg]
+    return left, right, around
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def shear_to_right(C, ds, scale):
+    """Turn the left view's costs into the right view's, in place: right pixel x at disparity
+    d is left pixel x + d (cost ``scale`` where that falls outside the image)."""
+    H, W, D = C.shape
+    for y in prange(H):
+        row = C[y].copy()
+        out = C[y]
+        for x in range(W):
+            o = out[x]
+            for i in range(D):
+                xl = x + ds[i]
+                o[i] = row[xl, i] if 0 <= xl < W else scale
+
+
+def path_sums(C: np.ndarray, P1, P2, paths: int, S: np.ndarray | None = None) -> np.ndarray:
+    """The sum over the paths of SGM path costs (H x W x D uint16) of costs C (uint8), into
+    ``S`` when given."""
+    S = np.empty(C.shape, np.uint16) if S is None else S
+    horizontal_paths(C, S, P1, P2)
+    dirs = np.array([-1, 0, 1] if paths == 8 else [0], np.int64)
+    vertical_paths(C, S, P1, P2, True, dirs)
+    vertical_paths(C, S, P1, P2, False, dirs)
+    return S
+
+
+def penalties(p1: float, p2: float):
+    """p1, p2 in units of 1 - similarity -> int32 in units of the 8-bit costs (p2 >= p1)."""
+    P1 = np.int16(round(p1 * COST_SCALE))
+    return P1, np.int16(max(round(p2 * COST_SCALE), P1))
+
+
+def aggregate(similarity: np.ndarray, p1: float, p2: float, paths: int):
+    """The SGM sums S (H x W x D uint16) of costs round((1 - similarity) * 255), the costs C
+    and the mask of pixels with a defined score."""
+    D, H, W = similarity.shape
+    C = np.empty((H, W, D), np.uint8)
+    defined = quantise_costs(np.ascontiguousarray(similarity, np.float32), COST_SCALE, C)
+    return path_sums(C, *penalties(p1, p2), paths), C, defined
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def right_winners(SR, ds, width):
+    """Right-view disparities argmin_d SR(x, d), over the d whose left pixel x + d exists."""
+    H, W, D = SR.shape
+    out = np.full((H, W), np.nan, np.float32)
+    for y in prange(H):
+        for x in range(W):
+            s = SR[y, x]
+            best, arg = np.int64(1 << 40), -1
+            for i in range(D):
+                xl = x + ds[i]
+                if 0 <= xl < width and np.int64(s[i]) < best:
+                    best, arg = np.int64(s[i]), i
+            if arg >= 0:
+                out[y, x] = ds[arg]
+    return out
+
+
+def subpixel(left, around, ds):
+    """A parabola through the winner's cost and its neighbours', moving at most half a pixel."""
+    lo, mid, hi = around
+    with np.errstate(invalid="ignore", divide="ignore"):
+        den = lo - 2 * mid + hi
+        off = np.where(np.isfinite(den) & (den > 0), 0.5 * (lo - hi) / np.where(den > 0, den, 1), 0.0)
+    return (left + np.clip(np.nan_to_num(off), -0.5, 0.5)).astype(np.float32)
 
 
 class SGM(Selector):
     """Semi-global matching on one fused input (pixel mode): path costs along 4 or 8
     directions with penalty ``p1`` for disparity steps of 1 and ``p2`` for larger ones (in
-    units of 1 - similarity), summed, then winner takes all. Disparities where the input is
-    NaN for every d stay unknown."""
+    units of 1 - similarity), summed, then winner takes all. Pixels whose input is NaN at
+    every disparity stay unknown. The extras hold the right view's disparities (``right``)
+    read from the same sums, which the left-right check uses."""
 
     name = "sgm"
     summary = "semi-global matching over a fused score volume, then winner takes all (pixel mode)"
@@ -101,7 +258,18 @@ class SGM(Selector):
         "p2": Param(float, 0.2, "penalty of a larger change (>= p1)", min=0.0),
         "paths": Param(int, 8, "4 or 8 directions", choices=(4, 8)),
         "subpixel": Param(bool, False, "parabola through the best three aggregated costs"),
+        "uniqueness": Param(float, 0.0, "percent by which the best sum must beat the second "
+                            "best (more than one disparity away); 0: no test", min=0.0),
+        "right": Param(str, "aggregate", "the right view's disparities (for a left-right "
+                       "check): 'aggregate' runs its own paths over the same costs, sheared; "
+                       "'diagonal' reads the left's sums at x + d (cheaper, less strict)",
+                       choices=("aggregate", "diagonal")),
     }
+
+    @classmethod
+    def validate_params(cls, params, where, registry):
+        if params["p2"] < params["p1"]:
+            raise ParameterError(f"{where}: p2 {params['p2']} must be >= p1 {params['p1']}")
 
     def select(self, inputs, disparities):
         key = self.input or next(iter(inputs))
@@ -110,9 +278,18 @@ class SGM(Selector):
         v = inputs[key]
         if v.ndim != 3:
             raise ParameterError("selector 'sgm' needs pixel support (support.mode = 'pixels')")
-        if self.p2 < self.p1:
-            raise ParameterError(f"selector 'sgm': p2 {self.p2} must be >= p1 {self.p1}")
-        total = aggregate(v, self.p1, self.p2, self.paths)
-        score = -total
-        score[:, np.isnan(v).all(axis=0)] = np.nan
-        return best_of(score, disparities, self.subpixel), {}
+        ds = np.asarray(disparities, np.int64)
+        S, C, defined = aggregate(v, self.p1, self.p2, self.paths)
+        left, right, around = winners(S, ds, defined, self.uniqueness / 100.0,
+                                      self.right == "diagonal")
+        if self.subpixel:
+            left = subpixel(left, around, ds)
+        if self.right == "aggregate":
+            # the right view's own paths over the same costs, sheared (into the left's buffers)
+            shear_to_right(C, ds, COST_SCALE)
+            right = right_winners(path_sums(C, *penalties(self.p1, self.p2), self.paths, S), ds,
+                                  C.shape[1])
+        return left, {"right": right}
+
+
+__all__ = ["SGM", "aggregate", "best_of"]
