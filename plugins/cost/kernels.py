@@ -30,21 +30,24 @@ FLAT = 1e-6
 
 # -- the scores of one row or of the segments ----------------------------------------------
 @njit(cache=True, nogil=True, fastmath=FAST)
-def moment_scores_row(sums, totals, min_overlap, zero_mean, out):
-    """NCC (``zero_mean`` False) or ZNCC as (1 + z) / 2 from the sums of R, R^2, L R, L,
-    L^2 and the count (sums: 6 x M), into out (M). Branch-free, so that it vectorises."""
+def moment_scores_row(var, fix, totals, min_overlap, zero_mean, out):
+    """NCC (``zero_mean`` False) or ZNCC as (1 + z) / 2 from the sums of R, R^2, L R (var:
+    3 x M) and of L, L^2 and the count (fix: 3 x M), into out (M). Branch-free, so that it
+    vectorises."""
     M = out.shape[0]
+    r1, r2, lr, l1, l2, cnt = var[0], var[1], var[2], fix[0], fix[1], fix[2]
     for m in range(M):
-        count = sums[5, m]
+        count = cnt[m]
         n = max(count, 1.0)
-        s1, s3, s4, s0, s2 = sums[0, m], sums[1, m], sums[2, m], sums[3, m], sums[4, m]
+        s1, s3, s4, s0, s2 = r1[m], r2[m], lr[m], l1[m], l2[m]
         if zero_mean:
-            vl = s2 - s0 * s0 / n
-            vr = s3 - s1 * s1 / n
-            cov = s4 - s0 * s1 / n
-            z = cov / np.sqrt(max(vl * vr, 1e-300))
+            inv = 1.0 / n
+            vl = s2 - s0 * s0 * inv
+            vr = s3 - s1 * s1 * inv
+            cov = s4 - s0 * s1 * inv
+            z = min(1.0, max(-1.0, cov / np.sqrt(max(vl * vr, 1e-300))))
             flat = (n < 2.0) | (vl <= FLAT * n) | (vr <= FLAT * n)
-            v = 0.5 if flat else 0.5 * (1.0 + min(1.0, max(-1.0, z)))
+            v = 0.5 if flat else 0.5 + 0.5 * z
         else:
             den = np.sqrt(s2 * s3)
             v = min(1.0, max(0.0, s4 / max(den, 1e-300))) if den > 1e-12 * n else 0.0
@@ -64,15 +67,17 @@ def exp_neg(t):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
-def mean_scores_row(sums, totals, min_overlap, kind, scale, out):
-    """From the sum of one dissimilarity term and the count (sums: 2 x M): ``kind`` 0 gives
-    exp(-mean / scale), 1 gives 1 - mean / scale (a fraction of bits or ranks)."""
+def mean_scores_row(var, fix, totals, min_overlap, kind, scale, out):
+    """From the sum of one term (var: 1 x M) and the count (fix: 1 x M): ``kind`` 0 gives
+    exp(-mean / scale) (a dissimilarity), 1 gives 1 - mean / scale (a fraction of bits or
+    ranks), 3 the mean itself (a similarity)."""
     M = out.shape[0]
     inv = 1.0 / scale
+    t, cnt = var[0], fix[0]
     for m in range(M):
-        n = float(sums[1, m])
-        mean = float(sums[0, m]) / max(n, 1.0)
-        v = exp_neg(mean * inv) if kind == 0 else 1.0 - mean * inv
+        n = float(cnt[m])
+        mean = float(t[m]) / max(n, 1.0)
+        v = exp_neg(mean * inv) if kind == 0 else (1.0 - mean * inv if kind == 1 else mean)
         v = min(1.0, max(0.0, v))
         out[m] = v if n >= min_overlap * totals[m] - 1e-9 else np.nan
 
@@ -145,19 +150,19 @@ def hamming_terms_row(cl, cr, y, d, x0, x1, trow):
 
 # -- the sweep over rows, shared by every kernel --------------------------------------------
 @njit(cache=True, nogil=True, inline="always")
-def _finish(sums, totals, min_overlap, kind, zero_mean, scale, out):
+def _finish(var, fix, totals, min_overlap, kind, zero_mean, scale, out):
     if kind == 2:
-        moment_scores_row(sums, totals, min_overlap, zero_mean, out)
+        moment_scores_row(var, fix, totals, min_overlap, zero_mean, out)
     else:
-        mean_scores_row(sums, totals, min_overlap, kind, scale, out)
+        mean_scores_row(var, fix, totals, min_overlap, kind, scale, out)
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _bands(x0, x1, r, W):
     """The columns whose windows the right image's edge cuts at this disparity."""
-    a = (0, min(W, x0 + r)) if x0 > 0 else (0, 0)
-    b = (max(0, x1 - r), W) if x1 < W else (W, W)
-    return a, b
+    a1 = min(W, x0 + r) if x0 > 0 else 0
+    b0 = max(0, x1 - r) if x1 < W else W
+    return 0, a1, b0, W
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -173,7 +178,8 @@ def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc):
     for k in range(K):
         hsum_cols(trow[k], left, right, r, x0, x1, 0, W, slot[k])
     F = fixed.shape[0]
-    for c0, c1 in _bands(x0, x1, r, W):
+    a0, a1, b0, b1 = _bands(x0, x1, r, W)
+    for c0, c1 in ((a0, a1), (b0, b1)):
         if c1 > c0:
             for f in range(F):
                 hsum_cols(fixed[f, y], left, right, r, x0, x1, c0, c1, slot[K + f])
@@ -181,22 +187,24 @@ def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, min_overlap, kind, zero_mean,
-          scale, out_row):
-    """Window sums of output row yo from the ring (the fixed ones from ``fixed_sums`` but in
-    the band columns), then its scores."""
+def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, band, min_overlap, kind,
+          zero_mean, scale, out_row):
+    """Window sums of output row yo from the ring, then its scores: the fixed sums straight
+    from ``fixed_sums``, but in the band columns, where they are summed from the ring."""
     W = sums.shape[1]
     up, down = arms[2, yo], arms[3, yo]
     for k in range(K):
         vsum_cols(ring, yo, up, down, r, H, k, 0, W, sums[k])
-    F1 = fixed_sums.shape[0]
-    for f in range(F1):
-        sums[K + f] = fixed_sums[f, yo]
-    for c0, c1 in _bands(x0, x1, r, W):
+    fix, totals = fixed_sums[:, yo], fixed_sums[fixed_sums.shape[0] - 1, yo]
+    a0, a1, b0, b1 = _bands(x0, x1, r, W)
+    _finish(sums[:, a1:b0], fix[:, a1:b0], totals[a1:b0], min_overlap, kind, zero_mean, scale,
+            out_row[a1:b0])
+    for c0, c1 in ((a0, a1), (b0, b1)):
         if c1 > c0:
-            for f in range(F1):
-                vsum_cols(ring, yo, up, down, r, H, K + f, c0, c1, sums[K + f])
-    _finish(sums, fixed_sums[F1 - 1, yo], min_overlap, kind, zero_mean, scale, out_row)
+            for f in range(band.shape[0]):
+                vsum_cols(ring, yo, up, down, r, H, K + f, c0, c1, band[f])
+            _finish(sums[:, c0:c1], band[:, c0:c1], totals[c0:c1], min_overlap, kind, zero_mean,
+                    scale, out_row[c0:c1])
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -229,7 +237,8 @@ def moment_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_
         x0, x1 = max(0, d), min(W, W + d)
         trow = np.zeros((K, W), np.float64)
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, T, W), np.float64)
-        sums = np.empty((T, W), np.float64)
+        sums = np.empty((K, W), np.float64)
+        band = np.empty((T - K, W), np.float64)
         acc = np.zeros((n if mode == SEGMENTS else 1, T), np.float64)
         if mode == SEGMENTS:
             _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, K)
@@ -238,10 +247,11 @@ def moment_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_
                 moment_terms_row(fl, fr, y, d, x0, x1, trow)
                 _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
             if mode != SEGMENTS and y >= r:
-                _emit(K, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, min_overlap, 2,
+                _emit(K, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap, 2,
                       zero_mean, 1.0, out[i, y - r])
         if mode == SEGMENTS:
-            _finish(acc.T, fixed_seg[T - K - 1], min_overlap, 2, zero_mean, 1.0, out[i, 0])
+            a = np.ascontiguousarray(acc.T)
+            _finish(a[:K], a[K:], fixed_seg[T - K - 1], min_overlap, 2, zero_mean, 1.0, out[i, 0])
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=FAST)
@@ -256,7 +266,8 @@ def difference_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fi
         x0, x1 = max(0, d), min(W, W + d)
         trow = np.zeros((1, W), np.float32)
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, 2, W), np.float32)
-        sums = np.empty((2, W), np.float32)
+        sums = np.empty((1, W), np.float32)
+        band = np.empty((1, W), np.float32)
         acc = np.zeros((n if mode == SEGMENTS else 1, 2), np.float64)
         if mode == SEGMENTS:
             _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, 1)
@@ -265,10 +276,11 @@ def difference_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fi
                 difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow)
                 _accumulate(trow, 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
             if mode != SEGMENTS and y >= r:
-                _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, min_overlap, kind,
-                      False, scale, out[i, y - r])
+                _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap,
+                      kind, False, scale, out[i, y - r])
         if mode == SEGMENTS:
-            _finish(acc.T, fixed_seg[0], min_overlap, kind, False, scale, out[i, 0])
+            a = np.ascontiguousarray(acc.T)
+            _finish(a[:1], a[1:], fixed_seg[0], min_overlap, kind, False, scale, out[i, 0])
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=FAST)
@@ -281,7 +293,8 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
         x0, x1 = max(0, d), min(W, W + d)
         trow = np.zeros((1, W), np.float32)
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, 2, W), np.float32)
-        sums = np.empty((2, W), np.float32)
+        sums = np.empty((1, W), np.float32)
+        band = np.empty((1, W), np.float32)
         acc = np.zeros((n if mode == SEGMENTS else 1, 2), np.float64)
         if mode == SEGMENTS:
             _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, 1)
@@ -290,10 +303,114 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
                 hamming_terms_row(cl, cr, y, d, x0, x1, trow)
                 _accumulate(trow, 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
             if mode != SEGMENTS and y >= r:
-                _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, min_overlap, 1,
+                _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap, 1,
                       False, bits, out[i, y - r])
         if mode == SEGMENTS:
-            _finish(acc.T, fixed_seg[0], min_overlap, 1, False, bits, out[i, 0])
+            a = np.ascontiguousarray(acc.T)
+            _finish(a[:1], a[1:], fixed_seg[0], min_overlap, 1, False, bits, out[i, 0])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha, hb, logtab,
+                cells, plane):
+    """Pointwise mutual information / H(A,B) of one region's valid pixels (left bin ``la`` of
+    the region's pixels in order, right bin at x - d), into ``plane`` where given (pixel
+    mode); returns (its sum, the pixels). The sum over cells of c log c is the sum over pixels
+    of log c, so H(A,B) is one pass over the region's cells (kept in ``cells``); the
+    histograms are zeroed after use (the next region reuses them)."""
+    # the left marginal is the region's, less the pixels the right image's edge cuts off
+    ha[:] = ha_full
+    m = 0
+    for j in range(start, stop):
+        x = ox[j]
+        a = la[j]
+        if x < x0 or x >= x1:
+            ha[a] -= 1
+            continue
+        b = br[oy[j], x - d]
+        cell = a * bins + b
+        cells[0, m], cells[1, m], cells[2, m] = cell, a, b
+        joint[cell] += 1
+        hb[b] += 1
+        m += 1
+    if m == 0:
+        return 0.0, 0
+    slog = 0.0
+    for q in range(m):
+        slog += logtab[joint[cells[0, q]]]
+    hab = logtab[m] - slog / m
+    inv = 1.0 / hab if hab > 1e-12 else 0.0
+    total = 0.0
+    lc = logtab[m]
+    if plane.shape[0] > 1:
+        q = 0
+        for j in range(start, stop):
+            x = ox[j]
+            if x < x0 or x >= x1:
+                continue
+            v = (logtab[joint[cells[0, q]]] + lc - logtab[ha[cells[1, q]]]
+                 - logtab[hb[cells[2, q]]]) * inv
+            q += 1
+            total += v
+            plane[oy[j], x] = v
+    else:
+        # the sum of the pointwise terms without them: each bin a of the left marginal
+        # appears c_a times, so sum_j log c_a(j) = sum_a c_a log c_a (likewise on the right)
+        marg = 0.0
+        for a in range(bins):
+            marg += ha[a] * logtab[ha[a]] + hb[a] * logtab[hb[a]]
+        total = (slog + m * lc - marg) * inv
+    for q in range(m):
+        joint[cells[0, q]] = 0
+        hb[cells[2, q]] = 0
+    return total, m
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg, min_overlap,
+               oy, ox, la, starts, bins, logtab, out):
+    """NMI of binned grey levels (H x W int32): histograms over regions (the support's
+    segments, or the whole image), whose pixels (oy, ox) are listed region by region (region
+    k: entries starts[k]:starts[k + 1]), so that each region's histogram stays in cache. Segment
+    mode: each segment's mean pointwise MI / H(A,B); pixel mode: its mean over the window."""
+    H, W = bl.shape
+    nr = starts.size - 1
+    largest = 1
+    margins = np.zeros((nr, bins), np.int32)
+    for k in range(nr):
+        largest = max(largest, starts[k + 1] - starts[k])
+        for j in range(starts[k], starts[k + 1]):
+            margins[k, la[j]] += 1
+    for i in prange(ds.size):
+        d = ds[i]
+        x0, x1 = max(0, d), min(W, W + d)
+        joint = np.zeros(bins * bins, np.int32)
+        ha = np.zeros(bins, np.int32)
+        hb = np.zeros(bins, np.int32)
+        cells = np.empty((3, largest), np.int32)
+        if mode == SEGMENTS:
+            res = out[i, 0]
+            none = np.zeros((1, 1), np.float32)
+            for k in range(nr):
+                total, count = _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0,
+                                           x1, joint, margins[k], ha, hb, logtab, cells, none)
+                defined = count >= min_overlap * fixed_seg[0, k] - 1e-9
+                res[k] = min(1.0, max(0.0, total / max(count, 1))) if defined else np.nan
+            continue
+        plane = np.zeros((H, W), np.float32)
+        for k in range(nr):
+            _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0, x1, joint,
+                        margins[k], ha, hb, logtab, cells, plane)
+        ring = np.zeros((2 * r + 1, 2, W), np.float32)
+        sums = np.empty((1, W), np.float32)
+        band = np.empty((1, W), np.float32)
+        acc = np.zeros((1, 2), np.float64)
+        for y in range(H + r):
+            if y < H:
+                _accumulate(plane[y:y + 1], 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
+            if y >= r:
+                _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap, 3,
+                      False, 1.0, out[i, y - r])
 
 
 @njit(cache=True, nogil=True, parallel=True)

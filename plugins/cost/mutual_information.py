@@ -13,6 +13,8 @@ from numba import njit
 
 from fusionstereo import Param, TermCost, grey
 
+from . import kernels
+
 
 def quantile_bins(g: np.ndarray, bins: int) -> np.ndarray:
     """Bin index by rank: equal grey levels share a bin; any increasing map keeps the bins."""
@@ -96,24 +98,38 @@ class NMI(TermCost):
         fn = quantile_bins if self.binning == "quantile" else uniform_bins
         return fn(g, self.bins)
 
-    def score(self, left, right, disparities, support):
-        H, W = left.shape[:2]
+    @staticmethod
+    def regions(support, shape):
+        """The histograms' regions: the support's segments, or the whole image."""
         if support.segmentation is not None:
-            self._labels = np.ascontiguousarray(support.segmentation.labels, np.int32)
-            self._n = support.segmentation.n
-        else:
-            self._labels, self._n = np.zeros((H, W), np.int32), 1
-        self._logtab = np.log(np.maximum(np.arange(H * W + 1, dtype=np.float64), 1.0))
-        # 16-bit counts halve the histograms' cache footprint when every region fits
-        largest = np.bincount(self._labels.ravel()).max()
-        self._count_type = np.uint16 if largest < 65535 else np.int32
+            return np.ascontiguousarray(support.segmentation.labels, np.int32), support.segmentation.n
+        return np.zeros(shape, np.int32), 1
+
+    def score(self, left, right, disparities, support):
+        shape = left.shape[:2]
+        regions, nr = self.regions(support, shape)
+        logtab = np.log(np.maximum(np.arange(shape[0] * shape[1] + 1, dtype=np.float64), 1.0))
+        labels = regions.ravel()
+        order = np.argsort(labels, kind="stable").astype(np.int64)
+        starts = np.searchsorted(labels[order], np.arange(nr + 1)).astype(np.int64)
+        oy, ox = (order // shape[1]).astype(np.int32), (order % shape[1]).astype(np.int32)
+        fl = self.features(left)
+        return kernels.score(kernels.nmi_scores, fl, self.features(right), disparities, support,
+                             shape, oy, ox, fl.ravel()[order].astype(np.int32), starts, self.bins,
+                             logtab)
+
+    def reference(self, left, right, disparities, support):
+        """The scores through terms and finish (the generic path), as the tests check."""
+        shape = left.shape[:2]
+        self._labels, self._n = self.regions(support, shape)
+        self._logtab = np.log(np.maximum(np.arange(shape[0] * shape[1] + 1, dtype=np.float64), 1.0))
         try:
-            return super().score(left, right, disparities, support)
+            return TermCost.score(self, left, right, disparities, support)
         finally:
-            del self._labels, self._logtab, self._count_type
+            del self._labels, self._n, self._logtab
 
     def terms(self, fl, fr, d, out):
-        joint = np.empty((self._n, self.bins * self.bins), self._count_type)
+        joint = np.empty((self._n, self.bins * self.bins), np.int32)
         pmi_terms(fl, fr, self._labels, self._n, d, self.bins, self._logtab, joint, out)
 
     def finish(self, sums, n):

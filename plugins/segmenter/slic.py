@@ -6,11 +6,44 @@ into a neighbour, as in the authors' implementation.
 """
 import cv2
 import numpy as np
-from numba import njit
+import numba
+from numba import njit, prange
 
 
-@njit(cache=True)
-def _slic_iterate(lab, centers, step, compactness, iters):
+@njit(cache=True, nogil=True, parallel=True)
+def _assign(lab, centers, step, wsp, labels, dist, bands):
+    """Each pixel to the nearest centre among those whose 2S x 2S window holds it. Bands of
+    rows run in parallel; within a band the centres are visited in order, so the result is
+    the sequential one (ties go to the lower centre)."""
+    H, W, _ = lab.shape
+    K = centers.shape[0]
+    for b in prange(bands):
+        r0, r1 = b * H // bands, (b + 1) * H // bands
+        for y in range(r0, r1):
+            dist[y, :] = np.inf
+        for k in range(K):
+            cy, cx = centers[k, 3], centers[k, 4]
+            y0, y1 = max(r0, int(cy - step)), min(r1, int(cy + step) + 1)
+            if y0 >= y1:
+                continue
+            x0, x1 = max(0, int(cx - step)), min(W, int(cx + step) + 1)
+            l0, a0, b0 = centers[k, 0], centers[k, 1], centers[k, 2]
+            for y in range(y0, y1):
+                dy = y - cy
+                drow, lrow = dist[y], labels[y]
+                for x in range(x0, x1):
+                    dl = lab[y, x, 0] - l0
+                    da = lab[y, x, 1] - a0
+                    db = lab[y, x, 2] - b0
+                    dx = x - cx
+                    dd = dl * dl + da * da + db * db + wsp * (dx * dx + dy * dy)
+                    if dd < drow[x]:
+                        drow[x] = dd
+                        lrow[x] = k
+
+
+@njit(cache=True, nogil=True)
+def _slic_iterate(lab, centers, step, compactness, iters, bands):
     H, W, _ = lab.shape
     K = centers.shape[0]
     labels = -np.ones((H, W), np.int32)
@@ -18,22 +51,8 @@ def _slic_iterate(lab, centers, step, compactness, iters):
     wsp = (compactness / step) ** 2
     sums = np.zeros((K, 6), np.float64)
     for _ in range(iters):
-        dist[:] = np.inf
-        for k in range(K):
-            cy, cx = centers[k, 3], centers[k, 4]
-            y0, y1 = max(0, int(cy - step)), min(H, int(cy + step) + 1)
-            x0, x1 = max(0, int(cx - step)), min(W, int(cx + step) + 1)
-            for y in range(y0, y1):
-                for x in range(x0, x1):
-                    dl = lab[y, x, 0] - centers[k, 0]
-                    da = lab[y, x, 1] - centers[k, 1]
-                    db = lab[y, x, 2] - centers[k, 2]
-                    dy = y - cy
-                    dx = x - cx
-                    dd = dl * dl + da * da + db * db + wsp * (dx * dx + dy * dy)
-                    if dd < dist[y, x]:
-                        dist[y, x] = dd
-                        labels[y, x] = k
+        _assign(lab, centers, step, wsp, labels, dist, bands)
+        # sequential: the order of the sums is the one every run uses
         sums[:] = 0.0
         for y in range(H):
             for x in range(W):
@@ -120,6 +139,7 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
             better = v < best_g
             best_y[better], best_x[better], best_g[better] = yy[better], xx[better], v[better]
     centers = np.column_stack([lab[best_y, best_x], best_y.astype(float), best_x.astype(float)])
-    labels = _slic_iterate(lab, np.ascontiguousarray(centers), step, compactness, iters)
+    labels = _slic_iterate(lab, np.ascontiguousarray(centers), step, compactness, iters,
+                           max(1, min(H, 4 * numba.get_num_threads())))
     min_size = max(1, int(H * W / max(1, len(centers)) / 4))
     return _enforce_connectivity(labels, min_size)
