@@ -5,7 +5,7 @@ import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from fusionstereo import Executor, FusionStereoError, Param, hookimpl
-from fusionstereo.kinds.executor import cores
+from fusionstereo.matching.threads import available_cores
 
 
 class Serial(Executor):
@@ -41,7 +41,7 @@ class Processes(Executor):
 
     @property
     def n_workers(self):
-        return self.params["workers"] or cores()
+        return self.params["workers"] or available_cores()
 
     def submit_all(self, fn, tasks):
         ctx = multiprocessing.get_context(self.start)
@@ -75,7 +75,7 @@ class Dask(Executor):
 
     @property
     def n_workers(self):
-        return self.params["workers"] or cores()
+        return self.params["workers"] or available_cores()
 
     def submit_all(self, fn, tasks):
         try:

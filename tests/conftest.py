@@ -1,6 +1,11 @@
 import os
 from pathlib import Path
 
+# Test workers and the commands they start share two cores: numba's OpenMP threads spinning
+# while they wait would take them from each other (a kit check ran 50 times slower), so they
+# sleep. Set before the first parallel loop of this process and of its children.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 import numpy as np
 import pytest
 from hypothesis import settings
@@ -15,6 +20,20 @@ if os.environ.get("CI"):
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "middlebury-2005"
 if not SHARED.is_dir():  # CI lays shared/ beside the clone
     SHARED = Path(os.environ.get("FUSIONSTEREO_SHARED_DATA", SHARED))
+
+
+def pytest_configure(config):
+    """Compile the plugins' numba kernels once, in the controller, before xdist's workers
+    start: they then load them from numba's cache instead of each compiling them. Each worker
+    takes its share of the cores, as a study's workers do (W workers with every core each
+    would run W x cores threads, and numba's pool slows to a crawl)."""
+    from fusionstereo.matching.threads import available_cores, set_threads
+    worker = getattr(config, "workerinput", None)
+    if worker is None:
+        from fusionstereo.testing.warm import warm_up
+        warm_up()
+    else:
+        set_threads(max(1, available_cores() // int(worker.get("workercount", 1))))
 
 
 @pytest.fixture(scope="session")

@@ -4,14 +4,7 @@ import json
 
 import pandas as pd
 
-from fusionstereo import (
-    Analysis,
-    AnalysisResult,
-    Optimum,
-    Param,
-    SummaryTable,
-    hookimpl,
-)
+from fusionstereo import Analysis, AnalysisResult, Optimum, Param, SummaryTable
 from fusionstereo.matching import pipeline as pipeline_module
 from fusionstereo.study import run_study
 from fusionstereo.testing import plugin_module

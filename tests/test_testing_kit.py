@@ -3,12 +3,7 @@
 import pytest
 from plugins_under_test import WrongDisparity, WrongGain, WrongRange  # noqa: E402
 
-from fusionstereo.testing import (
-    check_cost,
-    check_design,
-    check_rulebase,
-    check_segmenter,
-)
+from fusionstereo.testing import check_cost, check_design, check_rulebase, check_segmenter
 
 
 @pytest.mark.parametrize("name", ["ncc", "zncc", "nmi", "gradient-sad", "sad", "ssd", "census", "rank", "bt"])

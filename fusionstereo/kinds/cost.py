@@ -15,13 +15,13 @@ aggregation; a subclass gives
 """
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import ClassVar
 
 import numpy as np
 
 from ..matching.support import Aggregator
+from ..matching.threads import n_threads
 from ..matching.types import Scores, Support
 from ..plugin.base import Plugin
 
@@ -36,19 +36,23 @@ INVARIANCES = frozenset({
 })
 
 
-def n_threads() -> int:
-    # FUSIONSTEREO_THREADS: a study's worker processes set 1 so that they do not oversubscribe cores
-    env = os.environ.get("FUSIONSTEREO_THREADS")
-    if env and env.isdigit() and int(env) > 0:
-        return int(env)
-    return max(1, min(4, os.cpu_count() or 1))
-
-
 class Cost(Plugin):
-    """A matching cost. Subclasses declare ``invariances`` from :data:`INVARIANCES`."""
+    """A matching cost. Subclasses declare ``invariances`` from :data:`INVARIANCES`.
+
+    ``row_reach``: how many rows above and below a pixel its features look at (a census
+    window's half height; 0 for grey levels), so that a tall pair can be scored in strips of
+    rows with that many rows of margin (plus the support's radius). None: the features depend
+    on the whole image (a rank over all pixels), and the cost is always scored whole.
+
+    ``right_view``: its score at (x, d) is also the right view's score at (x - d, d), so the
+    right view's disparities can be read from the same volume (a left-right check then needs
+    no second match).
+    """
 
     kind: ClassVar[str] = "cost"
     invariances: ClassVar[frozenset] = frozenset()
+    row_reach: int | None = None
+    right_view: bool = True
 
     def score(self, left: np.ndarray, right: np.ndarray, disparities: tuple[int, int],
               support: Support) -> Scores:

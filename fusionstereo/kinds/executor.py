@@ -3,21 +3,14 @@
 ``submit_all(fn, tasks)`` yields ``(index, result)`` pairs as tasks finish, in any order;
 ``result`` is ``fn(tasks[index])`` or the exception that escaped it (a worker that died, a
 lost connection), which the runner records against every run of that task.
-``n_workers`` says how many tasks run at once (for progress and for threads per task).
+``n_workers`` says how many tasks run at once: each task then runs with the machine's cores
+divided among them (``fusionstereo.matching.threads``), never cores x cores threads.
 """
 from __future__ import annotations
 
-import os
 from typing import Callable, ClassVar, Iterator
 
 from ..plugin.base import Plugin
-
-
-def cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 class Executor(Plugin):

@@ -15,6 +15,7 @@ so pipelines that differ only after scoring reuse them.
 from __future__ import annotations
 
 import copy
+import os
 import time
 
 import numpy as np
@@ -23,7 +24,7 @@ from ..plugin.errors import ParameterError
 from ..plugin.params import Param, did_you_mean, resolve
 from ..plugin.registry import Registry, get_registry, split_table
 from .cache import StageCache, default_cache, make_key
-from .types import DisparityMap, RefineContext, StereoPair, Support, array_key
+from .types import DisparityMap, RefineContext, Scores, Segmentation, StereoPair, Support, array_key
 
 SUPPORT_PARAMS = {
     "mode": Param(str, "segments", "'segments': one score per segment; 'pixels': a window "
@@ -84,10 +85,15 @@ class Pipeline:
     """A validated pipeline; ``run(pair)`` returns a DisparityMap with per-stage timings."""
 
     def __init__(self, config: dict, registry: Registry | None = None,
-                 cache: StageCache | None = None, where: str = "pipeline", seed: int = 0):
+                 cache: StageCache | None = None, where: str = "pipeline", seed: int = 0,
+                 volume_bytes: int | None = None, rows: int | None = None):
         self.registry = registry or get_registry()
         self.cache = cache if cache is not None else default_cache()
         self.seed = seed
+        # the float score volumes a match may hold at once before it works in strips of rows
+        # (FUSIONSTEREO_VOLUME_BYTES, default 2 GiB); ``rows`` forces strips of that height
+        self.volume_bytes = volume_bytes or int(os.environ.get("FUSIONSTEREO_VOLUME_BYTES", 2 << 30))
+        self.rows = rows
         self.config = copy.deepcopy(config)
         spec = validate_pipeline(config, self.registry, where)
         reg = self.registry
@@ -122,6 +128,56 @@ class Pipeline:
                 lambda c=cost: c.score(pair.left, pair.right, pair.disparities, support))
         return out
 
+    def fuse(self, scores: dict) -> dict:
+        if self.fuser is not None:
+            return self.fuser.fuse(scores)
+        return {k: s.values for k, s in scores.items()}
+
+    def strip_rows(self, pair: StereoPair, support: Support) -> int | None:
+        """Rows per strip when the float score volumes would not fit ``volume_bytes`` (None:
+        score the pair whole). Strips need pixel support, costs whose ``row_reach`` is known,
+        and a selector that takes its input in strips (``select_strips``)."""
+        H, W = pair.shape
+        D = pair.disparities[1] - pair.disparities[0] + 1
+        reaches = [getattr(c, "row_reach", None) for c in self.costs.values()]
+        if (support.mode != "pixels" or None in reaches
+                or not hasattr(self.selector, "select_strips")):
+            return None
+        per_row = 4 * D * W * (len(self.costs) + 1)        # the costs' volumes and the fused one
+        if self.rows is None and per_row * H <= self.volume_bytes:
+            return None
+        rows = self.rows or max(1, self.volume_bytes // per_row - 2 * self.margin(support))
+        return None if rows >= H else int(rows)
+
+    def margin(self, support: Support) -> int:
+        return int(support.radius) + max(int(getattr(c, "row_reach", 0) or 0) for c in self.costs.values())
+
+    def strips(self, pair: StereoPair, support: Support, rows: int, timings: dict):
+        """(y0, y1, fused inputs of rows y0..y1) over the pair: each strip scored on its rows
+        and ``margin`` more above and below, so that it equals the whole pair's scores. The
+        time spent scoring and fusing is added to ``timings``."""
+        H = pair.shape[0]
+        m = self.margin(support)
+        for y0 in range(0, H, rows):
+            t0 = time.perf_counter()
+            y1 = min(H, y0 + rows)
+            a, b = max(0, y0 - m), min(H, y1 + m)
+            seg = support.segmentation
+            sub = Support(mode=support.mode, radius=support.radius, bounded=support.bounded,
+                          min_overlap=support.min_overlap,
+                          segmentation=None if seg is None else Segmentation(
+                              np.ascontiguousarray(seg.labels[a:b]), seg.n))
+            scores = {label: c.score(pair.left[a:b], pair.right[a:b], pair.disparities, sub)
+                      for label, c in self.costs.items()}
+            cut = {label: Scores(np.ascontiguousarray(s.values[:, y0 - a:y1 - a]), s.disparities, s.mode)
+                   for label, s in scores.items()}
+            t1 = time.perf_counter()
+            fused = self.fuse(cut)
+            t2 = time.perf_counter()
+            timings["score"] = timings.get("score", 0.0) + t1 - t0
+            timings["fuse"] = timings.get("fuse", 0.0) + t2 - t1
+            yield y0, y1, fused
+
     def run(self, pair: StereoPair, refine: bool = True) -> DisparityMap:
         pair.validate()
         timings: dict[str, float] = {}
@@ -136,17 +192,26 @@ class Pipeline:
         seg = self.segment(pair.left)
         lap("segment")
         support = Support(segmentation=seg, **self.support)
-        scores = self.score(pair, support)
-        lap("score")
-        if self.fuser is not None:
-            inputs = self.fuser.fuse(scores)
-        else:
-            inputs = {k: s.values for k, s in scores.items()}
-        lap("fuse")
         ds = np.arange(pair.disparities[0], pair.disparities[1] + 1)
-        best, extras = self.selector.select(inputs, ds)
+        rows = self.strip_rows(pair, support)
+        if rows is None:
+            scores = self.score(pair, support)
+            lap("score")
+            inputs = self.fuse(scores)
+            lap("fuse")
+            best, extras = self.selector.select(inputs, ds)
+        else:
+            # scores, fused inputs and the selector's own input, strip by strip
+            scores, inputs, inner = {}, {}, {}
+            best, extras = self.selector.select_strips(self.strips(pair, support, rows, inner),
+                                                       ds, pair.shape)
+            extras["strip_rows"] = rows
         disp = (best[seg.labels] if support.mode == "segments" else best).astype(np.float32)
         lap("select")
+        if rows is not None:
+            for stage, seconds in inner.items():
+                timings[stage] = seconds
+                timings["select"] -= seconds
         if refine and self.refiners:
             right_cache = {}
             # the selector's own right-view disparities, read from the same volume, when

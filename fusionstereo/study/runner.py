@@ -14,8 +14,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..kinds.executor import cores
 from ..matching.io import jsonable, safe_name
+from ..matching.threads import available_cores
 from ..plugin.errors import FusionStereoError
 from ..plugin.registry import get_registry
 from .analysis import (
@@ -121,7 +121,7 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     if not pending:
         return
     cache = {"enabled": cache_on, "folder": str(out / "cache") if cache_on else None}
-    threads = max(1, cores() // max(1, executor.n_workers))
+    threads = max(1, available_cores() // max(1, executor.n_workers))
     tasks = _tasks(state.study, pending, cache, threads)
     maps = out / "maps"
     maps.mkdir(parents=True, exist_ok=True)

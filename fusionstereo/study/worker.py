@@ -17,6 +17,7 @@ import numpy as np
 from ..matching.cache import StageCache
 from ..matching.conditions import apply_condition
 from ..matching.metrics import evaluate_pair
+from ..matching.threads import set_threads
 from ..plugin.registry import get_registry
 from .schema import canonical
 
@@ -59,7 +60,7 @@ def decode_map(blob: bytes) -> np.ndarray:
 def run_group(task: dict) -> list[dict]:
     """Run every run of ``task``; one result dict per run, in order."""
     if task.get("threads"):
-        os.environ["FUSIONSTEREO_THREADS"] = str(task["threads"])
+        set_threads(task["threads"])
     reg = get_registry()
     cache = _cache(task.get("cache", {}))
     out = []

@@ -88,6 +88,7 @@ class Census(TermCost):
     def __init__(self, **params):
         super().__init__(**params)
         self.ry, self.rx = self.window_height // 2, self.window_width // 2
+        self.row_reach = self.ry
         self.bits = self.window_height * self.window_width - 1
 
     def features(self, image):
@@ -119,6 +120,7 @@ class Rank(TermCost):
     def __init__(self, **params):
         super().__init__(**params)
         self.ry, self.rx = self.window_height // 2, self.window_width // 2
+        self.row_reach = self.ry
         self.size = self.window_height * self.window_width - 1
 
     def features(self, image):

@@ -38,6 +38,7 @@ def moment_terms(fl, fr, d, out):
 
 class _Moments(TermCost):
     n_terms = 5
+    row_reach = 0
     parameters = {}
     zero_mean = False
 

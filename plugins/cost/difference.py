@@ -63,6 +63,7 @@ def bt_terms(fl, fr, d, out):
 
 class _Difference(TermCost):
     n_terms = 1
+    row_reach = 0
     op = kernels.ABS        # the per-pixel term of the fused kernel
     factor = 1.0
 
@@ -153,6 +154,7 @@ class GradientSAD(_Difference):
     summary = "SAD of Sobel gradients as exp(-m/scale); bias-invariant"
     invariances = frozenset({"bias"})
     factor = 2.0
+    row_reach = 1       # the 3 x 3 Sobel kernel
     parameters = {
         "scale": Param(float, 0.05, "mean gradient difference at which the similarity is 1/e",
                        min=1e-6),

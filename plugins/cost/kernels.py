@@ -19,8 +19,17 @@ import numpy as np
 from numba import njit, prange
 
 from fusionstereo import Scores
-from fusionstereo.matching.support import (PIXELS, SEGMENTS, Aggregator, hcount_cols, hsum_cols,
-                                           scatter_row, segment_sums, vsum_cols, window_sums)
+from fusionstereo.matching.support import (
+    PIXELS,
+    SEGMENTS,
+    Aggregator,
+    hcount_cols,
+    hsum_cols,
+    scatter_row,
+    segment_sums,
+    vsum_cols,
+    window_sums,
+)
 
 FAST = {"contract"}     # fused multiply-add; no assumption about NaN or reassociation
 # A window's grey-level variance per pixel at or below this is flat: float32 sums of 9 equal

@@ -5,8 +5,8 @@ step, distance sqrt(dc^2 + (ds / S)^2 m^2); then small disconnected fragments ar
 into a neighbour, as in the authors' implementation.
 """
 import cv2
-import numpy as np
 import numba
+import numpy as np
 from numba import njit, prange
 
 

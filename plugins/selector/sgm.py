@@ -207,15 +207,6 @@ def penalties(p1: float, p2: float):
     return P1, np.int16(max(round(p2 * COST_SCALE), P1))
 
 
-def aggregate(similarity: np.ndarray, p1: float, p2: float, paths: int):
-    """The SGM sums S (H x W x D uint16) of costs round((1 - similarity) * 255), the costs C
-    and the mask of pixels with a defined score."""
-    D, H, W = similarity.shape
-    C = np.empty((H, W, D), np.uint8)
-    defined = quantise_costs(np.ascontiguousarray(similarity, np.float32), COST_SCALE, C)
-    return path_sums(C, *penalties(p1, p2), paths), C, defined
-
-
 @njit(cache=True, nogil=True, parallel=True)
 def right_winners(SR, ds, width):
     """Right-view disparities argmin_d SR(x, d), over the d whose left pixel x + d exists."""
@@ -271,15 +262,30 @@ class SGM(Selector):
         if params["p2"] < params["p1"]:
             raise ParameterError(f"{where}: p2 {params['p2']} must be >= p1 {params['p1']}")
 
-    def select(self, inputs, disparities):
+    def _input(self, inputs):
         key = self.input or next(iter(inputs))
         if key not in inputs:
             raise ParameterError(f"selector 'sgm': no input {key!r}; inputs: {', '.join(inputs)}")
         v = inputs[key]
         if v.ndim != 3:
             raise ParameterError("selector 'sgm' needs pixel support (support.mode = 'pixels')")
+        return v
+
+    def select(self, inputs, disparities):
+        v = self._input(inputs)
+        return self.select_strips([(0, v.shape[1], inputs)], disparities, v.shape[1:])
+
+    def select_strips(self, strips, disparities, shape):
+        """As ``select``, the input arriving as (y0, y1, inputs of rows y0..y1): only the
+        8-bit costs of the whole pair are held, never its float volume."""
         ds = np.asarray(disparities, np.int64)
-        S, C, defined = aggregate(v, self.p1, self.p2, self.paths)
+        H, W = shape
+        C = np.empty((H, W, ds.size), np.uint8)
+        defined = np.empty((H, W), np.bool_)
+        for y0, y1, inputs in strips:
+            v = np.ascontiguousarray(self._input(inputs), np.float32)
+            defined[y0:y1] = quantise_costs(v, COST_SCALE, C[y0:y1])
+        S = path_sums(C, *penalties(self.p1, self.p2), self.paths)
         left, right, around = winners(S, ds, defined, self.uniqueness / 100.0,
                                       self.right == "diagonal")
         if self.subpixel:
@@ -292,4 +298,4 @@ class SGM(Selector):
         return left, {"right": right}
 
 
-__all__ = ["SGM", "aggregate", "best_of"]
+__all__ = ["SGM", "best_of"]
