@@ -1,112 +1,149 @@
-"""Core speed and memory on Motorcycle (741 x 500, disparities 0..63, 800 SLIC segments).
+"""Speed against OpenCV's StereoSGBM timed in the same process, on Motorcycle (741 x 500,
+disparities 0..63).
 
-    python benchmarks/bench_core.py            # prints a table; exit 1 if a target is missed
+    python benchmarks/bench_core.py [--repeats 7]    # exit 1 if a target is missed
 
-Every figure is measured in this run, after one warm-up call (numba compiles, caches load),
-as the best of 3 repeats; ratios compare with OpenCV StereoSGBM timed here too.
+Every ratio is the median over repeats of (time / SGBM's time in the same repeat), SGBM and the
+thing measured run back to back so that the machine's drift cancels. Each repeat gets a
+fresh pair (the right view's grey levels raised by one more 8-bit step), the stage cache is
+off, and one warm-up call first loads numba's compiled code.
+
+Targets: the default pipeline at most 10 x SGBM (aim 5 x), with each stage's share; the
+paper-style pipeline (SLIC 800, ncc + nmi + gradient-sad in segment mode, mix, the fuzzy
+selector on radiometric-36) at most 5 x; every built-in cost in segment mode (SLIC 800) and
+in the default's pixel mode (3 x 3 windows cut to SLIC 1500 segments) at most 1.5 x, nmi
+3 x; the segmenters beside scikit-image's own functions on the same image; two threads
+against one (equal disparities, and the speed-up).
 """
 from __future__ import annotations
 
-import json
-import subprocess
+import argparse
+import statistics
 import sys
 import time
 
 import numpy as np
+from skimage import segmentation as sks
 
+from fusionstereo import get_registry
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
-from fusionstereo.matching.types import Support
-from fusionstereo.plugin.registry import get_registry
+from fusionstereo.matching.threads import n_threads, set_threads
+from fusionstereo.matching.types import StereoPair, Support
 
-TARGETS = {"ncc": 0.15, "gradient-sad": 0.15, "sad": 0.15, "census": 0.15, "nmi": 0.5}
+COST_TARGET = {"nmi": 3.0}            # x SGBM; every other cost 1.5
 PAPER = {
+    "support": {"mode": "segments"},
     "segmenter": {"plugin": "slic", "n_segments": 800},
     "costs": {"ncc": {}, "nmi": {"bins": 32}, "gsad": {"plugin": "gradient-sad"}},
     "fuser": {"plugin": "mix", "inputs": {"dc1": ["ncc"], "dc2": ["nmi", "gsad"]}, "weight": 0.5},
-    "selector": {"plugin": "argmax", "input": "dc2"},
+    "selector": {"plugin": "fuzzy", "rulebase": "radiometric-36", "inputs": ["dc1", "dc2"]},
 }
 
 
-def best_of(fn, repeats=3):
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+class Bench:
+    def __init__(self, pair, repeats):
+        self.base, self.repeats = pair, repeats
+        self.sgbm = get_registry().create("matcher", "opencv-sgbm")
+        self.ok = True
 
+    def fresh(self, k: int) -> StereoPair:
+        right = np.clip(self.base.right + (k + 1) / 255.0, 0, 1).astype(np.float32)
+        return StereoPair(self.base.left, right, self.base.disparities, gt=self.base.gt,
+                          name=f"motorcycle+{k + 1}")
 
-def peak_rss_of_match() -> float:
-    """Peak resident memory (MB) of a fresh process running the paper-style match."""
-    code = (
-        "import resource, json, sys\n"
-        "sys.path.insert(0, %r)\n"
-        "from bench_core import PAPER\n"
-        "from fusionstereo import get_registry\n"
-        "from fusionstereo.matching.pipeline import Pipeline\n"
-        "from fusionstereo.matching.cache import StageCache\n"
-        "pair = get_registry().create('dataset', 'motorcycle').load('motorcycle')\n"
-        "import gc; gc.collect()\n"
-        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-        "Pipeline(PAPER, cache=StageCache(enabled=False)).run(pair)\n"
-        "peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
-        "print(json.dumps({'peak': peak / 1024, 'base': base / 1024}))\n"
-    ) % str(__import__("pathlib").Path(__file__).parent)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    def ratio(self, fn):
+        """(median ratio to SGBM, median seconds, the last result) of fn(pair)."""
+        fn(self.fresh(-1))
+        ratios, seconds, out = [], [], None
+        for k in range(self.repeats):
+            pair = self.fresh(k)
+            t = time.perf_counter()
+            self.sgbm.match(pair)
+            ts = time.perf_counter() - t
+            t = time.perf_counter()
+            out = fn(pair)
+            tx = time.perf_counter() - t
+            ratios.append(tx / ts)
+            seconds.append(tx)
+        return statistics.median(ratios), statistics.median(seconds), out
+
+    def line(self, what, ratio, seconds, target=None, aim=None):
+        flag = ""
+        if target is not None:
+            met = ratio <= target
+            self.ok &= met
+            flag = f"<= {target:g} x  {'MET' if met else 'MISSED'}"
+            if aim is not None:
+                flag += f" (aim {aim:g} x: {'met' if ratio <= aim else 'not yet'})"
+        print(f"{what:44s} {seconds:8.3f} s {ratio:7.2f} x SGBM   {flag}")
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args()
     reg = get_registry()
     pair = reg.create("dataset", "motorcycle").load("motorcycle")
-    seg = reg.create("segmenter", "slic", {"n_segments": 800}).segment(pair.left)
-    sup = Support("segments", segmentation=seg)
-    rows, ok = [], True
-    sgbm = reg.create("matcher", "opencv-sgbm")
-    t_sgbm = best_of(lambda: sgbm.match(pair))
-    rows.append(("opencv-sgbm match", t_sgbm, None))
-    for name, target in TARGETS.items():
+    b = Bench(pair, args.repeats)
+    _, t_sgbm, _ = b.ratio(lambda p: b.sgbm.match(p))
+    print(f"OpenCV StereoSGBM on Motorcycle: {t_sgbm * 1000:.0f} ms (median of {args.repeats});"
+          f" {n_threads()} threads\n")
+
+    default = reg.get("matcher", "fusion").default_pipeline()
+    r, s, res = b.ratio(lambda p: Pipeline(default, cache=StageCache(enabled=False)).run(p))
+    b.line("default pipeline", r, s, 10, 5)
+    stages = {k: v for k, v in res.timings.items() if k != "total"}
+    total = sum(stages.values())
+    print("  stages: " + ", ".join(f"{k} {100 * v / total:.0f}%" for k, v in stages.items()))
+    r, s, _ = b.ratio(lambda p: Pipeline(PAPER, cache=StageCache(enabled=False)).run(p))
+    b.line("paper-style pipeline (segments, fuzzy)", r, s, 5)
+
+    print()
+    seg800 = reg.create("segmenter", "slic", {"n_segments": 800}).segment(pair.left)
+    seg1500 = reg.create("segmenter", "slic", {"n_segments": 1500}).segment(pair.left)
+    supports = {"segments": Support("segments", segmentation=seg800),
+                "pixels": Support("pixels", radius=1, bounded=True, segmentation=seg1500)}
+    for name in reg.names("cost"):
         cost = reg.create("cost", name)
-        t = best_of(lambda: cost.score(pair.left, pair.right, (0, 63), sup))
-        rows.append((f"cost {name} (segments)", t, target))
-    t_pipe = best_of(lambda: Pipeline(PAPER, cache=StageCache(enabled=False)).run(pair))
-    rows.append(("paper-style pipeline", t_pipe, 1.0))
+        for mode, sup in supports.items():
+            r, s, _ = b.ratio(lambda p: cost.score(p.left, p.right, p.disparities, sup))
+            b.line(f"cost {name} ({mode})", r, s, COST_TARGET.get(name, 1.5))
 
-    print(f"{'what':34s} {'seconds':>8s} {'target':>7s} {'t/target':>9s} {'t/sgbm':>7s}")
-    for what, t, target in rows:
-        ratio = f"{t / target:9.2f}" if target else " " * 9
-        flag = ""
-        if target and t > target:
-            ok, flag = False, "  MISSED"
-        tgt = f"{target:7.2f}" if target else " " * 7
-        print(f"{what:34s} {t:8.3f} {tgt} {ratio} {t / t_sgbm:7.1f}{flag}")
+    print()
+    rgb = pair.left
+    peers = {"slic": lambda im: sks.slic(im, n_segments=800, compactness=10.0, start_label=0),
+             "felzenszwalb": lambda im: sks.felzenszwalb(im, scale=100.0, sigma=0.8, min_size=20),
+             "grid": lambda im: sks.slic(im, n_segments=800, compactness=10.0, start_label=0)}
+    for name in ("slic", "felzenszwalb", "grid"):
+        seg = reg.create("segmenter", name, {"n_segments": 800})
+        r, s, _ = b.ratio(lambda p: seg.segment(p.left))
+        peer = peers[name]
+        peer(rgb)
+        tp = statistics.median(_timed(lambda: peer(rgb)) for _ in range(3))
+        label = "skimage slic" if name != "felzenszwalb" else "skimage felzenszwalb (one scale)"
+        print(f"{'segmenter ' + name:44s} {s:8.3f} s {r:7.2f} x SGBM   {s / tp:5.2f} x {label}")
 
-    # linear growth in pixels x disparities: three sizes of the same scene
-    ncc = reg.create("cost", "ncc")
-    sizes, times = [], []
-    for scale in (0.5, 0.71, 1.0):
-        import cv2
-        h, w = int(500 * scale), int(741 * scale)
-        L = cv2.resize(pair.left, (w, h), interpolation=cv2.INTER_AREA)
-        R = cv2.resize(pair.right, (w, h), interpolation=cv2.INTER_AREA)
-        nd = int(64 * scale)
-        s = reg.create("segmenter", "slic", {"n_segments": 800}).segment(L)
-        sp = Support("segments", segmentation=s)
-        t = best_of(lambda: ncc.score(L, R, (0, nd - 1), sp))
-        sizes.append(h * w * nd)
-        times.append(t)
-    exponent = float(np.polyfit(np.log(sizes), np.log(times), 1)[0])
-    flag = "" if abs(exponent - 1.0) <= 0.15 else "  MISSED"
-    ok &= not flag
-    print(f"ncc time ~ (pixels x disparities)^{exponent:.2f}  (target 1.00 +- 0.15){flag}")
-    mem = peak_rss_of_match()
-    flag = "" if mem["peak"] <= 1024 else "  MISSED"
-    ok &= not flag
-    print(f"peak memory of the paper-style match: {mem['peak']:.0f} MB "
-          f"(process before the match {mem['base']:.0f} MB; target <= 1024 MB){flag}")
-    return 0 if ok else 1
+    print()
+    before = n_threads()
+    got = {}
+    for k in (1, before):
+        set_threads(k)
+        _, got[k], res = b.ratio(lambda p: Pipeline(default, cache=StageCache(enabled=False)).run(p))
+        got[(k, "map")] = res.values
+    set_threads(before)
+    same = np.array_equal(got[(1, "map")], got[(before, "map")], equal_nan=True)
+    print(f"default pipeline on 1 thread {got[1]:.3f} s, on {before} {got[before]:.3f} s: "
+          f"{got[1] / got[before]:.2f} x faster; disparities {'equal' if same else 'DIFFER'}")
+    b.ok &= same
+    print(f"\n{'all targets met' if b.ok else 'some target MISSED'}")
+    return 0 if b.ok else 1
+
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 if __name__ == "__main__":

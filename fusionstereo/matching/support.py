@@ -101,26 +101,39 @@ def box_arms(height: int, width: int, radius: int) -> np.ndarray:
 
 # -- row helpers for fused kernels ----------------------------------------------------------
 # Loops run from 0 over views: numba then omits its negative-index wraparound check, and LLVM
-# vectorises them (5 to 6 times faster than indexing with x + j). Each helper fills output
-# columns [c0, c1) of a row; arms are int8.
+# vectorises them (5 to 6 times faster than indexing with x + j). A row's arms become 0/1
+# masks of the sums' own type once (row_masks), shared by every plane summed: comparing int8
+# arms in each pass over float64 sums cost four times the sums themselves. Each helper fills
+# output columns [c0, c1) of a row.
 @njit(cache=True, nogil=True, inline="always")
-def hsum_cols(t, left, right, r, x0, x1, c0, c1, out):
-    """out[x] = sum of t over pixel x's horizontal arm, columns [x0, x1) only, for x in
-    [c0, c1)."""
+def row_masks(a, b, r, out):
+    """out[j + r, x] = 1 where offset j lies on the arm (-a[x] <= j <= b[x]), else 0; a, b
+    the row's left and right (or up and down) arms, int8; out (2r + 1) x W."""
+    W = out.shape[1]
+    for j in range(-r, r + 1):
+        o = out[j + r]
+        nj, jj = np.int8(-j), np.int8(j)
+        for x in range(W):
+            o[x] = 1.0 if (a[x] >= nj) & (b[x] >= jj) else 0.0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def hsum_cols(t, masks, r, x0, x1, c0, c1, out):
+    """out[x] = sum of t over pixel x's horizontal arm (``masks`` of row_masks), columns
+    [x0, x1) only, for x in [c0, c1)."""
     out[c0:c1] = 0.0
     for j in range(-r, r + 1):
         lo = max(c0, x0 - j)
         hi = min(c1, x1 - j)
         if hi <= lo:
             continue
-        o, v, a, b = out[lo:hi], t[lo + j:hi + j], left[lo:hi], right[lo:hi]
-        nj, jj = np.int8(-j), np.int8(j)
+        o, v, m = out[lo:hi], t[lo + j:hi + j], masks[j + r, lo:hi]
         for x in range(hi - lo):
-            o[x] += v[x] if (a[x] >= nj) & (b[x] >= jj) else 0.0
+            o[x] += v[x] * m[x]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def hcount_cols(left, right, r, x0, x1, c0, c1, out):
+def hcount_cols(masks, r, x0, x1, c0, c1, out):
     """out[x] = number of pixels of x's horizontal arm in columns [x0, x1), x in [c0, c1)."""
     out[c0:c1] = 0.0
     for j in range(-r, r + 1):
@@ -128,27 +141,25 @@ def hcount_cols(left, right, r, x0, x1, c0, c1, out):
         hi = min(c1, x1 - j)
         if hi <= lo:
             continue
-        o, a, b = out[lo:hi], left[lo:hi], right[lo:hi]
-        nj, jj = np.int8(-j), np.int8(j)
+        o, m = out[lo:hi], masks[j + r, lo:hi]
         for x in range(hi - lo):
-            o[x] += 1.0 if (a[x] >= nj) & (b[x] >= jj) else 0.0
+            o[x] += m[x]
 
 
 @njit(cache=True, nogil=True, inline="always")
-def vsum_cols(ring, y, up, down, r, height, k, c0, c1, out):
-    """out[x] = sum over row y's vertical arms of the horizontal sums ``ring[row % R, k]``,
-    for x in [c0, c1)."""
+def vsum_cols(ring, y, masks, r, height, k, c0, c1, out):
+    """out[x] = sum over row y's vertical arms (``masks`` of row_masks) of the horizontal
+    sums ``ring[row % R, k]``, for x in [c0, c1)."""
     R = ring.shape[0]
-    o, u, dn = out[c0:c1], up[c0:c1], down[c0:c1]
+    o = out[c0:c1]
     o[:] = 0.0
     for j in range(-r, r + 1):
         yy = y + j
         if yy < 0 or yy >= height:
             continue
-        h = ring[yy % R, k, c0:c1]
-        nj, jj = np.int8(-j), np.int8(j)
+        h, m = ring[yy % R, k, c0:c1], masks[j + r, c0:c1]
         for x in range(c1 - c0):
-            o[x] += h[x] if (u[x] >= nj) & (dn[x] >= jj) else 0.0
+            o[x] += h[x] * m[x]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -169,12 +180,16 @@ def window_sums(terms, arms, r, x0, x1):
     rows = np.empty((H, K + 1, W), np.float64)
     out = np.empty((K + 1, H, W), np.float64)
     for y in prange(H):
+        masks = np.empty((2 * r + 1, W), np.float64)
+        row_masks(arms[0, y], arms[1, y], r, masks)
         for k in range(K):
-            hsum_cols(terms[k, y], arms[0, y], arms[1, y], r, x0, x1, 0, W, rows[y, k])
-        hcount_cols(arms[0, y], arms[1, y], r, x0, x1, 0, W, rows[y, K])
+            hsum_cols(terms[k, y], masks, r, x0, x1, 0, W, rows[y, k])
+        hcount_cols(masks, r, x0, x1, 0, W, rows[y, K])
     for y in prange(H):
+        masks = np.empty((2 * r + 1, W), np.float64)
+        row_masks(arms[2, y], arms[3, y], r, masks)
         for k in range(K + 1):
-            vsum_cols(rows, y, arms[2, y], arms[3, y], r, H, k, 0, W, out[k, y])
+            vsum_cols(rows, y, masks, r, H, k, 0, W, out[k, y])
     return out
 
 

@@ -88,11 +88,13 @@ class ZNCC(_Moments):
 
     def finish(self, sums, n):
         s = sums.astype(np.float64)
-        vl = s[2] - s[0] * s[0] / n
-        vr = s[3] - s[1] * s[1] / n
-        cov = s[4] - s[0] * s[1] / n
+        # n^2 times the variances and the covariance
+        vl = n * s[2] - s[0] * s[0]
+        vr = n * s[3] - s[1] * s[1]
+        cov = n * s[4] - s[0] * s[1]
         # a single pixel has no correlation: without n < 2 its zero variance would come
         # out as rounding noise of either sign
-        flat = (n < 2) | (vl <= kernels.FLAT * n) | (vr <= kernels.FLAT * n)
+        lim = kernels.FLAT * n * n
+        flat = (n < 2) | (vl <= lim) | (vr <= lim)
         z = cov / np.sqrt(np.maximum(vl * vr, 1e-300))
         return np.where(flat, 0.5, 0.5 * (1.0 + np.clip(z, -1.0, 1.0)))

@@ -25,6 +25,7 @@ from fusionstereo.matching.support import (
     Aggregator,
     hcount_cols,
     hsum_cols,
+    row_masks,
     scatter_row,
     segment_sums,
     vsum_cols,
@@ -50,12 +51,13 @@ def moment_scores_row(var, fix, totals, min_overlap, zero_mean, out):
         n = max(count, 1.0)
         s1, s3, s4, s0, s2 = r1[m], r2[m], lr[m], l1[m], l2[m]
         if zero_mean:
-            inv = 1.0 / n
-            vl = s2 - s0 * s0 * inv
-            vr = s3 - s1 * s1 * inv
-            cov = s4 - s0 * s1 * inv
+            # n^2 times the variances and the covariance: one division fewer
+            vl = n * s2 - s0 * s0
+            vr = n * s3 - s1 * s1
+            cov = n * s4 - s0 * s1
             z = min(1.0, max(-1.0, cov / np.sqrt(max(vl * vr, 1e-300))))
-            flat = (n < 2.0) | (vl <= FLAT * n) | (vr <= FLAT * n)
+            lim = FLAT * n * n
+            flat = (n < 2.0) | (vl <= lim) | (vr <= lim)
             v = 0.5 if flat else 0.5 + 0.5 * z
         else:
             den = np.sqrt(s2 * s3)
@@ -65,30 +67,35 @@ def moment_scores_row(var, fix, totals, min_overlap, zero_mean, out):
 
 @njit(cache=True, nogil=True, inline="always")
 def exp_neg(t):
-    """exp(-t) for t >= 0, to 1e-13 relative (0 beyond t = 64): a degree-9 series of
-    exp(-t / 64) raised to the 64th power, in float64. libm's exp does not vectorise; this does."""
-    u = min(t, 64.0) * (1.0 / 64.0)
-    y = 1.0 - u * (1.0 - u * (1 / 2 - u * (1 / 6 - u * (1 / 24 - u * (1 / 120 - u * (
-        1 / 720 - u * (1 / 5040 - u * (1 / 40320 - u * (1 / 362880)))))))))
-    for _ in range(6):
-        y = y * y
-    return y if t < 64.0 else 0.0
+    """exp(-t) for t >= 0 in float32, to 7e-6 relative (0 beyond t = 64): a degree-6 series of
+    exp(-t / 64) raised to the 64th power. libm's exp does not vectorise; this does."""
+    u = min(t, np.float32(64.0)) * np.float32(1.0 / 64.0)
+    y = np.float32(1.0) - u * (np.float32(1.0) - u * (np.float32(1 / 2) - u * (np.float32(1 / 6) - u * (
+        np.float32(1 / 24) - u * (np.float32(1 / 120) - u * np.float32(1 / 720))))))
+    y = y * y        # six squarings, written out: a loop here would stop the vectorising
+    y = y * y
+    y = y * y
+    y = y * y
+    y = y * y
+    y = y * y
+    return y if t < np.float32(64.0) else np.float32(0.0)
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
 def mean_scores_row(var, fix, totals, min_overlap, kind, scale, out):
     """From the sum of one term (var: 1 x M) and the count (fix: 1 x M): ``kind`` 0 gives
     exp(-mean / scale) (a dissimilarity), 1 gives 1 - mean / scale (a fraction of bits or
-    ranks), 3 the mean itself (a similarity)."""
+    ranks), 3 the mean itself (a similarity). float32 throughout: it vectorises twice as wide."""
     M = out.shape[0]
-    inv = 1.0 / scale
+    inv = np.float32(1.0 / scale)
+    one, zero = np.float32(1.0), np.float32(0.0)
     t, cnt = var[0], fix[0]
     for m in range(M):
-        n = float(cnt[m])
-        mean = float(t[m]) / max(n, 1.0)
-        v = exp_neg(mean * inv) if kind == 0 else (1.0 - mean * inv if kind == 1 else mean)
-        v = min(1.0, max(0.0, v))
-        out[m] = v if n >= min_overlap * totals[m] - 1e-9 else np.nan
+        n = np.float32(cnt[m])
+        mean = np.float32(t[m]) / max(n, one)
+        v = exp_neg(mean * inv) if kind == 0 else (one - mean * inv if kind == 1 else mean)
+        v = min(one, max(zero, v))
+        out[m] = v if n >= min_overlap * totals[m] - 1e-9 else np.float32(np.nan)
 
 
 # -- the terms of one row ---------------------------------------------------------------------
@@ -128,15 +135,16 @@ def difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow):
         w = np.float32(1.0 / C)
     else:
         C = fl.shape[0]
+        w = np.float32(factor / C)
         for c in range(C):
             a, b = fl[c, y, x0:x1], fr[c, y, x0 - d:x1 - d]
             if op == ABS:
                 for x in range(x1 - x0):
-                    t[x] += abs(a[x] - b[x])
+                    t[x] += abs(a[x] - b[x]) * w
             else:
                 for x in range(x1 - x0):
-                    t[x] += (a[x] - b[x]) * (a[x] - b[x])
-        w = np.float32(factor / C)
+                    t[x] += (a[x] - b[x]) * (a[x] - b[x]) * w
+        return
     for x in range(x1 - x0):
         t[x] *= w
 
@@ -175,7 +183,7 @@ def _bands(x0, x1, r, W):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc):
+def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc, masks):
     """Add row y's terms: to the segments' sums, or to the window sums' ring of rows (the
     fixed terms and the count only in the band columns)."""
     if mode == SEGMENTS:
@@ -183,27 +191,27 @@ def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc):
         return
     W = trow.shape[1]
     slot = ring[y % ring.shape[0]]
-    left, right = arms[0, y], arms[1, y]
+    row_masks(arms[0, y], arms[1, y], r, masks)
     for k in range(K):
-        hsum_cols(trow[k], left, right, r, x0, x1, 0, W, slot[k])
+        hsum_cols(trow[k], masks, r, x0, x1, 0, W, slot[k])
     F = fixed.shape[0]
     a0, a1, b0, b1 = _bands(x0, x1, r, W)
     for c0, c1 in ((a0, a1), (b0, b1)):
         if c1 > c0:
             for f in range(F):
-                hsum_cols(fixed[f, y], left, right, r, x0, x1, c0, c1, slot[K + f])
-            hcount_cols(left, right, r, x0, x1, c0, c1, slot[K + F])
+                hsum_cols(fixed[f, y], masks, r, x0, x1, c0, c1, slot[K + f])
+            hcount_cols(masks, r, x0, x1, c0, c1, slot[K + F])
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, band, min_overlap, kind,
-          zero_mean, scale, out_row):
+          zero_mean, scale, out_row, masks):
     """Window sums of output row yo from the ring, then its scores: the fixed sums straight
     from ``fixed_sums``, but in the band columns, where they are summed from the ring."""
     W = sums.shape[1]
-    up, down = arms[2, yo], arms[3, yo]
+    row_masks(arms[2, yo], arms[3, yo], r, masks)
     for k in range(K):
-        vsum_cols(ring, yo, up, down, r, H, k, 0, W, sums[k])
+        vsum_cols(ring, yo, masks, r, H, k, 0, W, sums[k])
     fix, totals = fixed_sums[:, yo], fixed_sums[fixed_sums.shape[0] - 1, yo]
     a0, a1, b0, b1 = _bands(x0, x1, r, W)
     _finish(sums[:, a1:b0], fix[:, a1:b0], totals[a1:b0], min_overlap, kind, zero_mean, scale,
@@ -211,7 +219,7 @@ def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, band, min_overlap, 
     for c0, c1 in ((a0, a1), (b0, b1)):
         if c1 > c0:
             for f in range(band.shape[0]):
-                vsum_cols(ring, yo, up, down, r, H, K + f, c0, c1, band[f])
+                vsum_cols(ring, yo, masks, r, H, K + f, c0, c1, band[f])
             _finish(sums[:, c0:c1], band[:, c0:c1], totals[c0:c1], min_overlap, kind, zero_mean,
                     scale, out_row[c0:c1])
 
@@ -248,16 +256,18 @@ def moment_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, T, W), np.float64)
         sums = np.empty((K, W), np.float64)
         band = np.empty((T - K, W), np.float64)
+        hmask = np.empty((2 * r + 1, W), np.float64)
+        vmask = np.empty((2 * r + 1, W), np.float64)
         acc = np.zeros((n if mode == SEGMENTS else 1, T), np.float64)
         if mode == SEGMENTS:
             _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, K)
         for y in range(H + (0 if mode == SEGMENTS else r)):
             if y < H:
                 moment_terms_row(fl, fr, y, d, x0, x1, trow)
-                _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
+                _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc, hmask)
             if mode != SEGMENTS and y >= r:
                 _emit(K, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap, 2,
-                      zero_mean, 1.0, out[i, y - r])
+                      zero_mean, 1.0, out[i, y - r], vmask)
         if mode == SEGMENTS:
             a = np.ascontiguousarray(acc.T)
             _finish(a[:K], a[K:], fixed_seg[T - K - 1], min_overlap, 2, zero_mean, 1.0, out[i, 0])
@@ -277,16 +287,18 @@ def difference_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fi
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, 2, W), np.float32)
         sums = np.empty((1, W), np.float32)
         band = np.empty((1, W), np.float32)
+        hmask = np.empty((2 * r + 1, W), np.float32)
+        vmask = np.empty((2 * r + 1, W), np.float32)
         acc = np.zeros((n if mode == SEGMENTS else 1, 2), np.float64)
         if mode == SEGMENTS:
             _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, 1)
         for y in range(H + (0 if mode == SEGMENTS else r)):
             if y < H:
                 difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow)
-                _accumulate(trow, 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
+                _accumulate(trow, 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc, hmask)
             if mode != SEGMENTS and y >= r:
                 _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap,
-                      kind, False, scale, out[i, y - r])
+                      kind, False, scale, out[i, y - r], vmask)
         if mode == SEGMENTS:
             a = np.ascontiguousarray(acc.T)
             _finish(a[:1], a[1:], fixed_seg[0], min_overlap, kind, False, scale, out[i, 0])
@@ -304,16 +316,18 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, 2, W), np.float32)
         sums = np.empty((1, W), np.float32)
         band = np.empty((1, W), np.float32)
+        hmask = np.empty((2 * r + 1, W), np.float32)
+        vmask = np.empty((2 * r + 1, W), np.float32)
         acc = np.zeros((n if mode == SEGMENTS else 1, 2), np.float64)
         if mode == SEGMENTS:
             _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, 1)
         for y in range(H + (0 if mode == SEGMENTS else r)):
             if y < H:
                 hamming_terms_row(cl, cr, y, d, x0, x1, trow)
-                _accumulate(trow, 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
+                _accumulate(trow, 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc, hmask)
             if mode != SEGMENTS and y >= r:
                 _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap, 1,
-                      False, bits, out[i, y - r])
+                      False, bits, out[i, y - r], vmask)
         if mode == SEGMENTS:
             a = np.ascontiguousarray(acc.T)
             _finish(a[:1], a[1:], fixed_seg[0], min_overlap, 1, False, bits, out[i, 0])
@@ -413,21 +427,16 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
         ring = np.zeros((2 * r + 1, 2, W), np.float32)
         sums = np.empty((1, W), np.float32)
         band = np.empty((1, W), np.float32)
+        hmask = np.empty((2 * r + 1, W), np.float32)
+        vmask = np.empty((2 * r + 1, W), np.float32)
         acc = np.zeros((1, 2), np.float64)
         for y in range(H + r):
             if y < H:
-                _accumulate(plane[y:y + 1], 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc)
+                _accumulate(plane[y:y + 1], 1, fixed, mode, labels, arms, r, y, x0, x1, ring, acc,
+                            hmask)
             if y >= r:
                 _emit(1, fixed_pix, arms, r, H, y - r, x0, x1, ring, sums, band, min_overlap, 3,
-                      False, 1.0, out[i, y - r])
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _touch(flat):
-    """Write every page of a new volume from all threads at once: first-touch page faults
-    inside the kernels cost more than this (about 30 ms for 95 MB)."""
-    for i in prange(flat.size):
-        flat[i] = 0.0
+                      False, 1.0, out[i, y - r], vmask)
 
 
 def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None):
@@ -436,7 +445,6 @@ def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None):
     agg = Aggregator(support, shape)
     ds = np.arange(disparities[0], disparities[1] + 1, dtype=np.int64)
     out = agg.volume(len(ds))
-    _touch(out.reshape(-1))
     H, W = shape
     fixed = np.zeros((0, H, W), np.float32) if fixed is None else np.ascontiguousarray(fixed, np.float32)
     pixels = agg.mode_code == PIXELS
