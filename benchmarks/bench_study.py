@@ -1,11 +1,15 @@
-"""The paper's study end to end: every run, analysis and the report, from an empty folder.
+"""Studies end to end: every run, analysis and the report, from an empty folder.
 
-    python benchmarks/bench_study.py [--workers N]    # exit 1 if the 120 s target is missed
+    python benchmarks/bench_study.py [--workers N] [--skip-default]   # exit 1 if a target is missed
 
-Measured in this run: the study with the stage cache on (the default) and off, each in a new
-process from an empty output folder, so the import of the stack, the pool start, every
-match, the analyses and the report are all in the wall time; and one paper-pipeline match
-in-process (warm), the baseline a per-run cost is compared with.
+The paper's study (the README's main job) with the stage cache on (the default) and off, each
+in a new process from an empty output folder, so the import of the stack, the pool start,
+every match, the analyses and the report are all in the wall time; target: at most 60 s. One
+paper-pipeline match in-process (warm) is the baseline a per-run cost is compared with.
+
+Then a study of the shipped default pipeline (studies/default-middlebury.toml: a 3 x 3
+design over its SGM penalties on the four shared Middlebury scenes under paper-six, 216
+matches), its wall time printed the same way.
 """
 from __future__ import annotations
 
@@ -19,12 +23,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "studies" / "paper-radiometric.toml"
-TARGET, GOAL = 120.0, 60.0
+DEFAULT_STUDY = ROOT / "studies" / "default-middlebury.toml"
+TARGET = 60.0
 
 
-def run(out: Path, *extra) -> tuple[float, dict]:
+def run(out: Path, *extra, study: Path = STUDY) -> tuple[float, dict]:
     t = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "run", str(STUDY), "--out", str(out),
+    proc = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "run", str(study), "--out", str(out),
                            "--json", *extra], capture_output=True, text=True)
     wall = time.perf_counter() - t
     if proc.returncode != 0:
@@ -52,24 +57,31 @@ def one_match() -> float:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int)
+    ap.add_argument("--skip-default", action="store_true", help="the paper's study only")
     args = ap.parse_args()
     extra = ["--workers", str(args.workers)] if args.workers else []
     single = one_match()
     with tempfile.TemporaryDirectory() as tmp:
         on, s_on = run(Path(tmp) / "on", *extra)
         off, s_off = run(Path(tmp) / "off", "--no-cache", *extra)
+        if not args.skip_default:
+            dflt, s_dflt = run(Path(tmp) / "default", *extra, study=DEFAULT_STUDY)
     runs = s_on["runs"]
-    print(f"paper-radiometric.toml: {runs} distinct runs ({s_on['reused']} design rows shared), "
-          f"{len(s_on['optimum'])} optimum")
+    met = on <= TARGET
+    print(f"paper-radiometric.toml: {runs} distinct runs ({s_on['reused']} design rows shared)")
     print(f"one paper-pipeline match, warm, no cache   {single:7.2f} s   (baseline)")
-    print(f"study, stage cache on                      {on:7.1f} s   target {TARGET:.0f} s, goal {GOAL:.0f} s"
-          f"   ({on / TARGET:.2f} x target, {on / runs / single:.2f} x baseline per run)")
+    print(f"study, stage cache on                      {on:7.1f} s   target <= {TARGET:.0f} s: "
+          f"{'MET' if met else 'MISSED'}   ({on / runs / single:.2f} x baseline per run)")
     print(f"study, stage cache off                     {off:7.1f} s   ({off / runs / single:.2f} x baseline per run)")
     print(f"speed-up of the cache                      {off / on:7.2f} x")
     for name, opt in s_on["optimum"].items():
-        print(f"optimum {name}: " + ", ".join(f"{k} = {v:.4g}" for k, v in opt["settings"].items())
-              + f"  D = {opt['D']:.3f}   (paper: alpha 0.68, segments 636)")
-    return 0 if on <= TARGET else 1
+        if opt["analysis"] == "desirability":
+            print(f"optimum {name}: " + ", ".join(f"{k} = {v:.4g}" for k, v in opt["settings"].items())
+                  + f"  D = {opt['score']:.3f}   (paper: alpha 0.68, segments 636)")
+    if not args.skip_default:
+        print(f"\n{DEFAULT_STUDY.name}: {s_dflt['runs']} distinct runs of the default pipeline, "
+              f"{dflt:.1f} s ({dflt / max(1, s_dflt['runs']):.2f} s a run, {s_dflt['failed']} failed)")
+    return 0 if met else 1
 
 
 if __name__ == "__main__":

@@ -128,15 +128,14 @@ def _weighted_median(bins, nbins, todo, colour, radius, stride, wcolour, wspace,
         for x in range(W):
             if not todo[y, x]:
                 continue
-            hist[:] = 0.0
             total = np.float32(0.0)
             c0, c1, c2 = np.int32(colour[y, x, 0]), np.int32(colour[y, x, 1]), np.int32(colour[y, x, 2])
             ylo = y - radius + ((max(0, y - radius) - (y - radius) + stride - 1) // stride) * stride
             xlo = x - radius + ((max(0, x - radius) - (x - radius) + stride - 1) // stride) * stride
             yhi, xhi = min(H, y + radius + 1), min(W, x + radius + 1)
-            # neighbours mostly vote for the same bin: sum a run of equal bins in a register
-            # before adding it, instead of waiting on the same memory word vote after vote
-            run_b, run_w = -1, np.float32(0.0)
+            # the bins voted for span [lo, hi]: only they are summed and cleared, so the cost
+            # does not grow with the disparity range
+            lo, hi = nbins, -1
             for yy in range(ylo, yhi, stride):
                 brow, crow = bins[yy], colour[yy]
                 srow = wspace[yy - y + radius]
@@ -146,25 +145,21 @@ def _weighted_median(bins, nbins, todo, colour, radius, stride, wcolour, wspace,
                         dist = (abs(c0 - np.int32(crow[xx, 0])) + abs(c1 - np.int32(crow[xx, 1]))
                                 + abs(c2 - np.int32(crow[xx, 2])))
                         w = wcolour[dist] * srow[xx - x + radius]
-                        if b == run_b:
-                            run_w += w
-                        else:
-                            if run_b >= 0:
-                                hist[run_b] += run_w
-                                total += run_w
-                            run_b, run_w = b, w
-            if run_b >= 0:
-                hist[run_b] += run_w
-                total += run_w
-            if total <= 0.0:
+                        hist[b] += w
+                        total += w
+                        lo = min(lo, b)
+                        hi = max(hi, b)
+            if hi < 0:
                 continue
-            half = np.float32(0.5) * total
-            acc = np.float32(0.0)
-            for k in range(nbins):
-                acc += hist[k]
-                if acc >= half:
-                    out[y, x] = k + dmin
-                    break
+            if total > 0.0:
+                half = np.float32(0.5) * total
+                acc = np.float32(0.0)
+                for k in range(lo, hi + 1):
+                    acc += hist[k]
+                    if acc >= half:
+                        out[y, x] = k + dmin
+                        break
+            hist[lo:hi + 1] = 0.0
 
 
 def weighted_median(d: np.ndarray, image: np.ndarray, todo: np.ndarray, radius: int,

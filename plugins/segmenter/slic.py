@@ -139,7 +139,9 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
             better = v < best_g
             best_y[better], best_x[better], best_g[better] = yy[better], xx[better], v[better]
     centers = np.column_stack([lab[best_y, best_x], best_y.astype(float), best_x.astype(float)])
-    labels = _slic_iterate(lab, np.ascontiguousarray(centers), step, compactness, iters,
-                           max(1, min(H, 4 * numba.get_num_threads())))
+    # bands about a grid step high: a band's rows of the image stay in cache while its
+    # centres are visited
+    bands = max(1, min(H, max(4 * numba.get_num_threads(), int(H / step))))
+    labels = _slic_iterate(lab, np.ascontiguousarray(centers), step, compactness, iters, bands)
     min_size = max(1, int(H * W / max(1, len(centers)) / 4))
     return _enforce_connectivity(labels, min_size)

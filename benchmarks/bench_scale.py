@@ -1,0 +1,149 @@
+"""How the default pipeline's time grows with the pair, and a 6-megapixel pair in memory.
+
+    python benchmarks/bench_scale.py [--skip-full]     # exit 1 if a target is missed
+
+Growth: Motorcycle resampled by 0.79, 1, 1.26, 1.59 and 2 (the disparity range scaled with
+it: 51 to 128 disparities), so pixels x disparities spans 16 x; each stage's time (the least of
+five runs on fresh pairs, the stage cache off) is fitted as a power of the quantity its work
+grows with: pixels x disparities for the stages that fill or read a cost volume (score, fuse,
+select), pixels for the others (segment, refiners). Target: exponent 1.0 +- 0.1.
+
+Full size: Motorcycle upsampled 4 x (2964 x 2000 pixels, disparities 0..255) in a new process,
+its peak resident memory (target: at most 8 GB) and its time against the growth fit's
+prediction.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+
+from fusionstereo import get_registry
+from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.pipeline import Pipeline
+from fusionstereo.matching.types import StereoPair
+
+SCALES = (0.79, 1.0, 1.26, 1.59, 2.0)
+VOLUME_STAGES = ("score", "fuse", "select")
+FULL = """
+import json, resource, sys, time
+sys.path.insert(0, {here!r})
+from bench_scale import resampled, DEFAULT
+from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.pipeline import Pipeline
+pair = resampled(4.0)
+Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25))   # load the kernels
+t = time.perf_counter()
+r = Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(pair)
+seconds = time.perf_counter() - t
+print(json.dumps({{"seconds": seconds, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "shape": pair.shape, "disparities": pair.disparities,
+                  "strip_rows": r.extras.get("strip_rows"),
+                  "timings": r.timings}}))
+"""
+
+
+def DEFAULT() -> dict:
+    return get_registry().get("matcher", "fusion").default_pipeline()
+
+
+def resampled(scale: float, bias: int = 0) -> StereoPair:
+    """Motorcycle resized by ``scale`` with its disparity range (and its ground truth)."""
+    m = get_registry().create("dataset", "motorcycle").load("motorcycle")
+    H, W = m.shape
+    h, w = int(round(H * scale)), int(round(W * scale))
+    mode = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
+
+    def size(im):
+        return cv2.resize(im, (w, h), interpolation=mode).astype(np.float32)
+
+    gt = cv2.resize(np.nan_to_num(m.gt, nan=-1.0), (w, h), interpolation=cv2.INTER_NEAREST) * scale
+    gt[gt < 0] = np.nan
+    right = np.clip(size(m.right) + bias / 255.0, 0, 1).astype(np.float32)
+    return StereoPair(size(m.left), right, (0, int(round(64 * scale)) - 1), gt=gt.astype(np.float32),
+                      name=f"motorcycle x{scale:g}")
+
+
+def stage_times(scale: float, repeats: int = 5) -> dict:
+    runs = []
+    for k in range(repeats):
+        # one code path at every size: the whole pair, never strips (which the largest sizes
+        # would take with the default budget); the full-size run below takes strips
+        r = Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
+            resampled(scale, k + 1))
+        runs.append(r.timings)
+    # the least of the repeats: what the machine does when nothing else runs on it
+    return {s: float(np.min([t[s] for t in runs])) for s in runs[0]}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-full", action="store_true", help="growth only")
+    args = ap.parse_args()
+    Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25))   # load kernels
+    sizes, table = [], []
+    for s in SCALES:
+        pair = resampled(s)
+        n, d = pair.shape[0] * pair.shape[1], pair.disparities[1] - pair.disparities[0] + 1
+        sizes.append((n, d))
+        table.append(stage_times(s))
+        print(f"scale {s:4.2f}: {pair.shape[1]} x {pair.shape[0]}, {d} disparities, "
+              f"{sum(table[-1].values()):.2f} s")
+    stages = list(table[0])
+    print("\nseconds per stage: " + ", ".join(stages))
+    for s_, row in zip(SCALES, table):
+        print(f"  {s_:4.2f}: " + "  ".join(f"{row[k]:.4f}" for k in stages))
+    n = np.array([a for a, _ in sizes], float)
+    nd = np.array([a * b for a, b in sizes], float)
+    print(f"\npixels x disparities span {nd.max() / nd.min():.1f} x; pixels {n.max() / n.min():.1f} x\n")
+    print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on the measure its work grows with)")
+    ok, fits = True, {}
+    for stage in table[0]:
+        t = np.array([row[stage] for row in table])
+        e_nd = float(np.polyfit(np.log(nd), np.log(t), 1)[0])
+        e_n = float(np.polyfit(np.log(n), np.log(t), 1)[0])
+        volume = stage in VOLUME_STAGES
+        e = e_nd if volume else e_n
+        x = nd if volume else n
+        fits[stage] = (volume, np.polyfit(np.log(x), np.log(t), 1))
+        met = abs(e - 1.0) <= 0.1
+        ok &= met
+        print(f"{stage:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
+              f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}")
+    if args.skip_full:
+        return 0 if ok else 1
+    print("\nfull size: Motorcycle upsampled 4 x, in a new process ...")
+    from pathlib import Path
+    code = FULL.format(here=str(Path(__file__).parent))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if out.returncode != 0:
+        print(out.stderr[-2000:])
+        return 1
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    H, W = res["shape"]
+    D = res["disparities"][1] - res["disparities"][0] + 1
+    predicted = 0.0
+    for stage, (volume, (slope, icpt)) in fits.items():
+        x = H * W * D if volume else H * W
+        predicted += float(np.exp(icpt) * x ** slope)
+    mem_ok = res["peak_mb"] <= 8 * 1024
+    ok &= mem_ok
+    print(f"{W} x {H}, {D} disparities, strips of {res['strip_rows']} rows: {res['seconds']:.1f} s "
+          f"(the growth fit predicts {predicted:.1f} s: {res['seconds'] / predicted:.2f} x the line); "
+          f"peak memory {res['peak_mb'] / 1024:.2f} GB, target <= 8 GB: {'MET' if mem_ok else 'MISSED'}")
+    shares = {k: v for k, v in res["timings"].items()}
+    print("  stages: " + ", ".join(f"{k} {v:.1f} s" for k, v in shares.items()))
+    print(f"\n{'all targets met' if ok else 'some target MISSED'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    t0 = time.perf_counter()
+    code = main()
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    sys.exit(code)
