@@ -40,29 +40,42 @@ FLAT = 1e-6
 
 # -- the scores of one row or of the segments ----------------------------------------------
 @njit(cache=True, nogil=True, fastmath=FAST)
-def moment_scores_row(var, fix, totals, min_overlap, zero_mean, out):
+def moment_scores_row(var, fix, totals, c0, c1, min_overlap, zero_mean, out):
     """NCC (``zero_mean`` False) or ZNCC as (1 + z) / 2 from the sums of R, R^2, L R (var:
-    3 x M) and of L, L^2 and the count (fix: 3 x M), into out (M). Branch-free, so that it
-    vectorises."""
-    M = out.shape[0]
-    r1, r2, lr, l1, l2, cnt = var[0], var[1], var[2], fix[0], fix[1], fix[2]
-    for m in range(M):
-        count = cnt[m]
-        n = max(count, 1.0)
-        s1, s3, s4, s0, s2 = r1[m], r2[m], lr[m], l1[m], l2[m]
-        if zero_mean:
+    3 x M) and of L, L^2 and the count (fix: 3 x M), into out (M), columns [c0, c1).
+
+    Whole rows come in and are cut here into 1-D views: numba types a 2-D column slice as of
+    any layout, and LLVM does not vectorise strided loops (3 to 4 times slower). One
+    branch-free loop per case, for the same reason."""
+    M = c1 - c0
+    r1, r2, lr = var[0, c0:c1], var[1, c0:c1], var[2, c0:c1]
+    l1, l2, cnt, tot, res = fix[0, c0:c1], fix[1, c0:c1], fix[2, c0:c1], totals[c0:c1], out[c0:c1]
+    nan = np.nan
+    if zero_mean:
+        for m in range(M):
+            count = cnt[m]
+            n = max(count, 1.0)
+            s1, s3, s4, s0, s2 = r1[m], r2[m], lr[m], l1[m], l2[m]
             # n^2 times the variances and the covariance: one division fewer
             vl = n * s2 - s0 * s0
             vr = n * s3 - s1 * s1
             cov = n * s4 - s0 * s1
-            z = min(1.0, max(-1.0, cov / np.sqrt(max(vl * vr, 1e-300))))
             lim = FLAT * n * n
             flat = (n < 2.0) | (vl <= lim) | (vr <= lim)
-            v = 0.5 if flat else 0.5 + 0.5 * z
-        else:
-            den = np.sqrt(s2 * s3)
-            v = min(1.0, max(0.0, s4 / max(den, 1e-300))) if den > 1e-12 * n else 0.0
-        out[m] = v if count >= min_overlap * totals[m] - 1e-9 else np.nan
+            # the differences above need float64; their ratio does not (to 1e-7), and float32
+            # square roots and divisions are four times as fast
+            q = np.float32(vl) * np.float32(vr)
+            z = np.float32(cov) / np.sqrt(max(q, np.float32(1e-30)))
+            z = min(np.float32(1.0), max(np.float32(-1.0), z))
+            v = np.float32(0.5) if flat else np.float32(0.5) + np.float32(0.5) * z
+            res[m] = v if count >= min_overlap * tot[m] - 1e-9 else nan
+    else:
+        for m in range(M):
+            count = cnt[m]
+            n = max(count, 1.0)
+            den = np.sqrt(l2[m] * r2[m])
+            v = min(1.0, max(0.0, lr[m] / max(den, 1e-300))) if den > 1e-12 * n else 0.0
+            res[m] = v if count >= min_overlap * tot[m] - 1e-9 else nan
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -82,20 +95,31 @@ def exp_neg(t):
 
 
 @njit(cache=True, nogil=True, fastmath=FAST)
-def mean_scores_row(var, fix, totals, min_overlap, kind, scale, out):
-    """From the sum of one term (var: 1 x M) and the count (fix: 1 x M): ``kind`` 0 gives
-    exp(-mean / scale) (a dissimilarity), 1 gives 1 - mean / scale (a fraction of bits or
-    ranks), 3 the mean itself (a similarity). float32 throughout: it vectorises twice as wide."""
-    M = out.shape[0]
+def mean_scores_row(var, fix, totals, c0, c1, min_overlap, kind, scale, out):
+    """From the sum of one term (var: 1 x M) and the count (fix: 1 x M), columns [c0, c1):
+    ``kind`` 0 gives exp(-mean / scale) (a dissimilarity), 1 gives 1 - mean / scale (a
+    fraction of bits or ranks), 3 the mean itself (a similarity). float32 throughout: it
+    vectorises twice as wide; 1-D views and one loop per kind, as in moment_scores_row."""
+    M = c1 - c0
     inv = np.float32(1.0 / scale)
     one, zero = np.float32(1.0), np.float32(0.0)
-    t, cnt = var[0], fix[0]
-    for m in range(M):
-        n = np.float32(cnt[m])
-        mean = np.float32(t[m]) / max(n, one)
-        v = exp_neg(mean * inv) if kind == 0 else (one - mean * inv if kind == 1 else mean)
-        v = min(one, max(zero, v))
-        out[m] = v if n >= min_overlap * totals[m] - 1e-9 else np.float32(np.nan)
+    share, eps, nan = np.float32(min_overlap), np.float32(1e-6), np.float32(np.nan)
+    t, cnt, tot, out = var[0, c0:c1], fix[0, c0:c1], totals[c0:c1], out[c0:c1]
+    if kind == 0:
+        for m in range(M):
+            n = np.float32(cnt[m])
+            v = min(one, exp_neg(np.float32(t[m]) / max(n, one) * inv))
+            out[m] = v if n >= share * np.float32(tot[m]) - eps else nan
+    elif kind == 1:
+        for m in range(M):
+            n = np.float32(cnt[m])
+            v = min(one, max(zero, one - np.float32(t[m]) / max(n, one) * inv))
+            out[m] = v if n >= share * np.float32(tot[m]) - eps else nan
+    else:
+        for m in range(M):
+            n = np.float32(cnt[m])
+            v = min(one, max(zero, np.float32(t[m]) / max(n, one)))
+            out[m] = v if n >= share * np.float32(tot[m]) - eps else nan
 
 
 # -- the terms of one row ---------------------------------------------------------------------
@@ -167,11 +191,11 @@ def hamming_terms_row(cl, cr, y, d, x0, x1, trow):
 
 # -- the sweep over rows, shared by every kernel --------------------------------------------
 @njit(cache=True, nogil=True, inline="always")
-def _finish(var, fix, totals, min_overlap, kind, zero_mean, scale, out):
+def _finish(var, fix, totals, c0, c1, min_overlap, kind, zero_mean, scale, out):
     if kind == 2:
-        moment_scores_row(var, fix, totals, min_overlap, zero_mean, out)
+        moment_scores_row(var, fix, totals, c0, c1, min_overlap, zero_mean, out)
     else:
-        mean_scores_row(var, fix, totals, min_overlap, kind, scale, out)
+        mean_scores_row(var, fix, totals, c0, c1, min_overlap, kind, scale, out)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -212,16 +236,15 @@ def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, band, min_overlap, 
     row_masks(arms[2, yo], arms[3, yo], r, masks)
     for k in range(K):
         vsum_cols(ring, yo, masks, r, H, k, 0, W, sums[k])
-    fix, totals = fixed_sums[:, yo], fixed_sums[fixed_sums.shape[0] - 1, yo]
+    fix = fixed_sums[yo]
+    totals = fix[fix.shape[0] - 1]
     a0, a1, b0, b1 = _bands(x0, x1, r, W)
-    _finish(sums[:, a1:b0], fix[:, a1:b0], totals[a1:b0], min_overlap, kind, zero_mean, scale,
-            out_row[a1:b0])
+    _finish(sums, fix, totals, a1, b0, min_overlap, kind, zero_mean, scale, out_row)
     for c0, c1 in ((a0, a1), (b0, b1)):
         if c1 > c0:
             for f in range(band.shape[0]):
                 vsum_cols(ring, yo, masks, r, H, K + f, c0, c1, band[f])
-            _finish(sums[:, c0:c1], band[:, c0:c1], totals[c0:c1], min_overlap, kind, zero_mean,
-                    scale, out_row[c0:c1])
+            _finish(sums, band, totals, c0, c1, min_overlap, kind, zero_mean, scale, out_row)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -270,7 +293,8 @@ def moment_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_
                       zero_mean, 1.0, out[i, y - r], vmask)
         if mode == SEGMENTS:
             a = np.ascontiguousarray(acc.T)
-            _finish(a[:K], a[K:], fixed_seg[T - K - 1], min_overlap, 2, zero_mean, 1.0, out[i, 0])
+            _finish(a[:K], a[K:], fixed_seg[T - K - 1], 0, n, min_overlap, 2,
+                    zero_mean, 1.0, out[i, 0])
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=FAST)
@@ -301,7 +325,8 @@ def difference_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fi
                       kind, False, scale, out[i, y - r], vmask)
         if mode == SEGMENTS:
             a = np.ascontiguousarray(acc.T)
-            _finish(a[:1], a[1:], fixed_seg[0], min_overlap, kind, False, scale, out[i, 0])
+            _finish(a[:1], a[1:], fixed_seg[0], 0, n, min_overlap, kind, False,
+                    scale, out[i, 0])
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=FAST)
@@ -330,7 +355,8 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
                       False, bits, out[i, y - r], vmask)
         if mode == SEGMENTS:
             a = np.ascontiguousarray(acc.T)
-            _finish(a[:1], a[1:], fixed_seg[0], min_overlap, 1, False, bits, out[i, 0])
+            _finish(a[:1], a[1:], fixed_seg[0], 0, n, min_overlap, 1, False, bits,
+                    out[i, 0])
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -449,10 +475,12 @@ def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None):
     fixed = np.zeros((0, H, W), np.float32) if fixed is None else np.ascontiguousarray(fixed, np.float32)
     pixels = agg.mode_code == PIXELS
     if pixels:
-        fixed_pix = window_sums(fixed, agg.arms, agg.radius, 0, W)
+        # row-major (H x (F + 1) x W): a row's fixed sums are then one contiguous block
+        fixed_pix = np.ascontiguousarray(window_sums(fixed, agg.arms, agg.radius, 0, W)
+                                         .transpose(1, 0, 2))
         fixed_seg = np.zeros((fixed.shape[0] + 1, 1))
     else:
-        fixed_pix = np.zeros((fixed.shape[0] + 1, 1, 1))
+        fixed_pix = np.zeros((1, fixed.shape[0] + 1, 1))
         fixed_seg = segment_sums(fixed, agg.labels, agg.n, 0, W)
     kernel(fl, fr, ds, agg.mode_code, agg.labels, agg.n, agg.arms, agg.radius, fixed, fixed_pix,
            fixed_seg, float(support.min_overlap), *extra, out if pixels else out[:, None, :])

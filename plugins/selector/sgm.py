@@ -25,22 +25,32 @@ PAD = np.int16(30000)      # pads the path costs beyond the disparity range (the
 @njit(cache=True, nogil=True, parallel=True)
 def quantise_costs(sim, scale, out):
     """sim (D x H x W float32, NaN undefined) -> out (H x W x D uint8) costs; returns the
-    H x W mask of pixels with at least one defined score."""
+    H x W mask of pixels with at least one defined score.
+
+    A row is quantised plane by plane into a D x W tile (contiguous, so it vectorises), then
+    transposed in blocks of columns that stay in the first-level cache: writing the H x W x D
+    layout straight from the D x H x W one strides by D on every store (three times slower)."""
     D, H, W = sim.shape
     defined = np.zeros((H, W), np.bool_)
+    BLOCK = 32
     for y in prange(H):
-        row = out[y]
+        tile = np.empty((D, W), np.uint8)
         dy = defined[y]
         for d in range(D):
-            s = sim[d, y]
+            s, t = sim[d, y], tile[d]
             for x in range(W):
                 v = s[x]
-                if np.isnan(v):
-                    row[x, d] = scale
-                else:
-                    c = (1.0 - min(max(v, 0.0), 1.0)) * scale + 0.5
-                    row[x, d] = np.uint8(c)
-                    dy[x] = True
+                ok = v == v
+                dy[x] |= ok
+                c = (1.0 - min(max(v, 0.0), 1.0)) * scale + 0.5
+                t[x] = np.uint8(c) if ok else np.uint8(scale)
+        row = out[y]
+        for x0 in range(0, W, BLOCK):
+            x1 = min(W, x0 + BLOCK)
+            for x in range(x0, x1):
+                o = row[x]
+                for d in range(D):
+                    o[d] = tile[d, x]
     return defined
 
 
@@ -209,19 +219,28 @@ def penalties(p1: float, p2: float):
 
 @njit(cache=True, nogil=True, parallel=True)
 def right_winners(SR, ds, width):
-    """Right-view disparities argmin_d SR(x, d), over the d whose left pixel x + d exists."""
+    """Right-view disparities argmin_d SR(x, d) (ties: the smaller disparity), over the d whose
+    left pixel x + d exists: ds increases, so they are one run [lo, hi) of entries, and the
+    minimum is found over it without a test per entry (which stops the loop vectorising)."""
     H, W, D = SR.shape
     out = np.full((H, W), np.nan, np.float32)
     for y in prange(H):
         for x in range(W):
-            s = SR[y, x]
-            best, arg = np.int64(1 << 40), -1
-            for i in range(D):
-                xl = x + ds[i]
-                if 0 <= xl < width and np.int64(s[i]) < best:
-                    best, arg = np.int64(s[i]), i
-            if arg >= 0:
-                out[y, x] = ds[arg]
+            lo, hi = 0, D
+            while lo < D and x + ds[lo] < 0:
+                lo += 1
+            while hi > lo and x + ds[hi - 1] >= width:
+                hi -= 1
+            if hi <= lo:
+                continue
+            s = SR[y, x, lo:hi]
+            best = s[0]
+            for i in range(hi - lo):
+                best = min(best, s[i])
+            arg = 0
+            while s[arg] != best:
+                arg += 1
+            out[y, x] = ds[lo + arg]
     return out
 
 
