@@ -361,15 +361,16 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
 
 @njit(cache=True, nogil=True, inline="always")
 def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha, hb, logtab,
-                cells, plane):
-    """Pointwise mutual information / H(A,B) of one region's valid pixels (left bin ``la`` of
-    the region's pixels in order, right bin at x - d), into ``plane`` where given (pixel
-    mode); returns (its sum, the pixels). The sum over cells of c log c is the sum over pixels
-    of log c, so H(A,B) is one pass over the region's cells (kept in ``cells``); the
-    histograms are zeroed after use (the next region reuses them)."""
+                step, cells, plane):
+    """Pixel mode: the pointwise mutual information / H(A,B) of one region's valid pixels
+    (left bin ``la`` of the region's pixels in order, right bin at x - d) into ``plane``.
+    H(A,B) comes from sum_cells c log c, grown by step[c] as in _region_mi; the marginals'
+    logs are looked up once per bin, not once per pixel. The histograms are zeroed after use
+    (the next region reuses them)."""
     # the left marginal is the region's, less the pixels the right image's edge cuts off
     ha[:] = ha_full
     m = 0
+    sj = 0.0
     for j in range(start, stop):
         x = ox[j]
         a = la[j]
@@ -379,40 +380,78 @@ def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha
         b = br[oy[j], x - d]
         cell = a * bins + b
         cells[0, m], cells[1, m], cells[2, m] = cell, a, b
+        sj += step[joint[cell]]
         joint[cell] += 1
         hb[b] += 1
         m += 1
     if m == 0:
-        return 0.0, 0
-    slog = 0.0
-    for q in range(m):
-        slog += logtab[joint[cells[0, q]]]
-    hab = logtab[m] - slog / m
-    inv = 1.0 / hab if hab > 1e-12 else 0.0
-    total = 0.0
+        return
     lc = logtab[m]
-    if plane.shape[0] > 1:
-        q = 0
-        for j in range(start, stop):
-            x = ox[j]
-            if x < x0 or x >= x1:
-                continue
-            v = (logtab[joint[cells[0, q]]] + lc - logtab[ha[cells[1, q]]]
-                 - logtab[hb[cells[2, q]]]) * inv
-            q += 1
-            total += v
-            plane[oy[j], x] = v
-    else:
-        # the sum of the pointwise terms without them: each bin a of the left marginal
-        # appears c_a times, so sum_j log c_a(j) = sum_a c_a log c_a (likewise on the right)
-        marg = 0.0
-        for a in range(bins):
-            marg += ha[a] * logtab[ha[a]] + hb[a] * logtab[hb[a]]
-        total = (slog + m * lc - marg) * inv
+    hab = lc - sj / m
+    inv = 1.0 / hab if hab > 1e-12 else 0.0
+    # log p(a, b) / (p(a) p(b)) = log c_ab + log m - log c_a - log c_b: the marginals'
+    # part per bin
+    offa = np.empty(bins, np.float64)
+    offb = np.empty(bins, np.float64)
+    for k in range(bins):
+        offa[k] = lc - logtab[ha[k]]
+        offb[k] = logtab[hb[k]]
+    q = 0
+    for j in range(start, stop):
+        x = ox[j]
+        if x < x0 or x >= x1:
+            continue
+        plane[oy[j], x] = (logtab[joint[cells[0, q]]] + offa[cells[1, q]] - offb[cells[2, q]]) * inv
+        q += 1
     for q in range(m):
         joint[cells[0, q]] = 0
-        hb[cells[2, q]] = 0
-    return total, m
+    hb[:] = 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _region_mi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, hb, logtab, step,
+               cells):
+    """Segment mode's sum of the pointwise terms of one region (as _region_pmi), in one pass:
+    sum_cells c log c grows by step[c] = (c + 1) log(c + 1) - c log c as a cell's count goes
+    from c to c + 1, so no second pass over the pixels looks the counts up again. Returns
+    (the sum, the pixels)."""
+    m = 0
+    sj = 0.0
+    sb = 0.0
+    cut = 0
+    for j in range(start, stop):
+        x = ox[j]
+        if x < x0 or x >= x1:
+            cut += 1
+            continue
+        b = br[oy[j], x - d]
+        cell = la[j] * bins + b
+        cells[m] = cell
+        sj += step[joint[cell]]
+        joint[cell] += 1
+        sb += step[hb[b]]
+        hb[b] += 1
+        m += 1
+    if m == 0:
+        return 0.0, 0
+    sa = 0.0
+    if cut == 0:
+        for a in range(bins):
+            sa += ha_full[a] * logtab[ha_full[a]]
+    else:
+        # the left marginal less the cut pixels, rebuilt from the joint counts
+        for a in range(bins):
+            c = 0
+            for b in range(bins):
+                c += joint[a * bins + b]
+            sa += c * logtab[c]
+    lc = logtab[m]
+    hab = lc - sj / m
+    inv = 1.0 / hab if hab > 1e-12 else 0.0
+    for q in range(m):
+        joint[cells[q]] = 0
+    hb[:] = 0
+    return (sj + m * lc - sa - sb) * inv, m
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -430,6 +469,9 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
         largest = max(largest, starts[k + 1] - starts[k])
         for j in range(starts[k], starts[k + 1]):
             margins[k, la[j]] += 1
+    step = np.empty(largest, np.float64)     # indexed by a count before it grows: < largest
+    for c in range(largest):
+        step[c] = (c + 1) * logtab[c + 1] - c * logtab[c]
     for i in prange(ds.size):
         d = ds[i]
         x0, x1 = max(0, d), min(W, W + d)
@@ -439,17 +481,16 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
         cells = np.empty((3, largest), np.int32)
         if mode == SEGMENTS:
             res = out[i, 0]
-            none = np.zeros((1, 1), np.float32)
             for k in range(nr):
-                total, count = _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0,
-                                           x1, joint, margins[k], ha, hb, logtab, cells, none)
+                total, count = _region_mi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0,
+                                          x1, joint, margins[k], hb, logtab, step, cells[0])
                 defined = count >= min_overlap * fixed_seg[0, k] - 1e-9
                 res[k] = min(1.0, max(0.0, total / max(count, 1))) if defined else np.nan
             continue
         plane = np.zeros((H, W), np.float32)
         for k in range(nr):
             _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0, x1, joint,
-                        margins[k], ha, hb, logtab, cells, plane)
+                        margins[k], ha, hb, logtab, step, cells, plane)
         ring = np.zeros((2 * r + 1, 2, W), np.float32)
         sums = np.empty((1, W), np.float32)
         band = np.empty((1, W), np.float32)
