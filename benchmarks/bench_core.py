@@ -14,7 +14,9 @@ selector on radiometric-36) at most 5 x; every built-in cost in segment mode (SL
 in the default's pixel mode (3 x 3 windows cut to SLIC 1500 segments) at most 1.5 x, nmi
 3 x; the segmenters beside scikit-image's own functions on the same image; two threads
 against one (equal disparities, and the speed-up); the fuzzy fuser's step at most 1.5 x the
-weighted sum's on the same scores, and the default with it in place at most 10 x.
+weighted sum's on the same scores, and the default with it in place at most 10 x, for each
+shipped fusion rule base (fusion-confidence, Sugeno: the affine path; fusion-texture,
+Mamdani: the grid table).
 """
 from __future__ import annotations
 
@@ -35,8 +37,10 @@ from fusionstereo.matching.threads import n_threads, set_threads
 from fusionstereo.matching.types import StereoPair, Support
 
 COST_TARGET = {"nmi": 3.0}            # x SGBM; every other cost 1.5
-FUZZY_DEFAULT = tomllib.loads((Path(__file__).parent / "ablation" / "fuzzy-fuser.toml")
-                              .read_text())["pipeline"]
+# the default with the fuzzy fuser: each shipped fusion rule base as studies/ tuned it
+FUZZY_DEFAULTS = {name: tomllib.loads((Path(__file__).parent / "ablation" / f"{name}.toml")
+                                      .read_text())["pipeline"]
+                  for name in ("fuzzy-confidence-tuned", "fuzzy-fuser-tuned")}
 PAPER = {
     "support": {"mode": "segments"},
     "segmenter": {"plugin": "slic", "n_segments": 800},
@@ -46,12 +50,13 @@ PAPER = {
 }
 
 
-def fuzzy_fuser(b, reg, support, repeats=None):
-    """The fuzzy fuser (fusion-texture over census, zncc and texture) against the weighted
-    sum in the default's pixel mode, on the same fresh scores each repeat, its table built
-    before the first."""
+def fuzzy_fuser(b, reg, support, rulebase, repeats=None):
+    """The fuzzy fuser (``rulebase`` over census, zncc and texture) against the weighted sum
+    in the default's pixel mode, on the same fresh scores each repeat, its table (if any)
+    built before the first."""
     costs = [reg.create("cost", n) for n in ("census", "zncc")]
-    wsum, fz = reg.create("fuser", "weighted-sum"), reg.create("fuser", "fuzzy")
+    wsum = reg.create("fuser", "weighted-sum")
+    fz = reg.create("fuser", "fuzzy", {"rulebase": rulebase, "radius": 5})
     ratios, seconds = [], []
     for k in range(-1, repeats or b.repeats):
         p = b.fresh(k)
@@ -70,7 +75,7 @@ def fuzzy_fuser(b, reg, support, repeats=None):
     r = statistics.median(ratios)
     met = r <= 1.5
     b.ok &= met
-    print(f"{'fuse: fuzzy (fusion-texture) / weighted sum':44s} {tf:8.3f} s {r:7.2f} x wsum   "
+    print(f"{'fuse: ' + rulebase + ' / weighted sum':44s} {tf:8.3f} s {r:7.2f} x wsum   "
           f"<= 1.5 x  {'MET' if met else 'MISSED'} (weighted sum {tw * 1000:.0f} ms)")
 
 
@@ -137,9 +142,11 @@ def main() -> int:
     seg1500 = reg.create("segmenter", "slic", {"n_segments": 1500}).segment(pair.left)
     supports = {"segments": Support("segments", segmentation=seg800),
                 "pixels": Support("pixels", radius=1, bounded=True, segmentation=seg1500)}
-    fuzzy_fuser(b, reg, supports["pixels"])
-    r, s, _ = b.ratio(lambda p: Pipeline(FUZZY_DEFAULT, cache=StageCache(enabled=False)).run(p))
-    b.line("default pipeline with the fuzzy fuser", r, s, 10)
+    for rulebase in ("fusion-confidence", "fusion-texture"):
+        fuzzy_fuser(b, reg, supports["pixels"], rulebase)
+    for name, pipeline in FUZZY_DEFAULTS.items():
+        r, s, _ = b.ratio(lambda p, pl=pipeline: Pipeline(pl, cache=StageCache(enabled=False)).run(p))
+        b.line(f"default, fuser {name}", r, s, 10)
 
     print()
     for name in reg.names("cost"):

@@ -3,6 +3,8 @@ path, equal to the rule base's exact path within its tolerance, in both support 
 import numpy as np
 import pytest
 from fusionstereo_plugins.fuser import confidence
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from fusionstereo import FuseContext, Support, fuzzy
 from fusionstereo.matching.cache import StageCache
@@ -269,3 +271,98 @@ def test_a_built_grid_table_is_read_back_from_the_cache_not_built_again(tmp_path
     monkeypatch.setenv("FUSIONSTEREO_TABLE_CACHE", "off")
     fresh().grid((False, False), 1e-2)
     assert len(built) == 4
+
+
+def _sugeno(confidence_terms, consequents, defuzz="wtaver", no_fire="midpoint", score_rule=False):
+    """Two score inputs (s1, s2) and one confidence c: a rule per confidence term, each with a
+    linear consequent [p_s1, p_s2, p_c, constant]; ``score_rule`` adds a rule reading s1."""
+    from fusionstereo.fuzzy.system import FuzzySystem, Rule, Term, Variable
+    scores = [Variable(n, (0.0, 1.0), [Term("Low", "trimf", [-1.0, 0.0, 1.0])]) for n in ("s1", "s2")]
+    conf = Variable("c", (0.0, 1.0), [Term(f"T{i}", kind, list(p))
+                                      for i, (kind, p) in enumerate(confidence_terms)])
+    out = Variable("y", (0.0, 1.0), [Term(f"O{i}", "linear", list(p)) for i, p in enumerate(consequents)])
+    rules = [Rule([0, 0, i + 1], [i + 1]) for i in range(len(consequents))]
+    if score_rule:
+        rules.append(Rule([1, 0, 0], [1]))
+    return FuzzySystem("affine", scores + [conf], [out], rules, kind="sugeno", and_method="min",
+                       or_method="max", defuzz=defuzz, no_fire=no_fire)
+
+
+_width = st.floats(0.05, 1.0, allow_nan=False)
+_corners = st.tuples(st.floats(0.0, 1.0, allow_nan=False), _width, _width).map(
+    lambda t: (t[0] - t[1], t[0], t[0] + t[2]))
+_coef = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@settings(max_examples=25, deadline=None)
+@given(corners=st.lists(_corners, min_size=1, max_size=3),
+       coefs=st.lists(st.tuples(_coef, _coef, _coef, _coef), min_size=3, max_size=3),
+       defuzz=st.sampled_from(["wtaver", "wtsum"]), seed=st.integers(0, 2**16))
+# a term's corner inside a cell of the nodes, off its middle
+@example(corners=[(-1.0, 0.0, 1.0), (0.0, 1.0, 2.0), (0.81645, 0.87145, 1.87145)],
+         coefs=[(0.0,) * 4, (0.0,) * 4, (0.0, 0.0, 1.0, 1.0)], defuzz="wtaver", seed=0)
+def test_sugeno_rules_on_confidences_alone_rate_a_volume_exactly(corners, coefs, defuzz, seed):
+    """First-order Sugeno rules whose antecedents read the confidence alone make the output
+    affine in the scores: rated as constant + coefficients x scores per region, it equals the
+    exact path at every voxel (scores outside their range clipped as there, NaN -> NaN), with
+    the rules fired per region, or read from nodes along the confidence within a tolerance."""
+    system = _sugeno([("trimf", c) for c in corners], coefs[:len(corners)], defuzz=defuzz)
+    assert system.affine_inputs((False, False, True))
+    rng = np.random.default_rng(seed)
+    for n, tolerance in ((300, 1e-3), (20_000, 1e-3), (20_000, 2e-2)):
+        a, b = rng.uniform(-0.2, 1.2, (2, 3, n)).astype(np.float32)
+        c = rng.random((1, n)).astype(np.float32)
+        a[0, 5], b[2, 8], c[0, 13] = np.nan, np.nan, np.nan
+        fused = system.rate(a, b, c, tolerance=tolerance)
+        exact = system.evaluate_exact(a, b, np.broadcast_to(c, a.shape))
+        assert np.array_equal(np.isnan(fused), np.isnan(exact))
+        ok = ~np.isnan(exact)
+        # float32 coefficients: 1e-5 of the four terms' reach; nodes: within the tolerance
+        assert np.max(np.abs(fused[ok] - exact[ok])) <= (1e-5 if n == 300 else tolerance + 1e-5)
+
+
+def test_the_affine_path_is_taken_only_where_it_is_exact():
+    mamdani = fuzzy.load("fusion-texture")
+    assert not mamdani.affine_inputs((False, False, True))
+    reads_a_score = _sugeno([("trimf", (0, 0.5, 1))], [(1, 0, 0, 0)], score_rule=True)
+    assert not reads_a_score.affine_inputs((False, False, True))
+    system = fuzzy.load("fusion-confidence")
+    assert system.affine_inputs((False, False, True))
+    assert not system.affine_inputs((False, False, False))     # no confidence given once per region
+    # a term that jumps (Flat's corners meet) is not read between nodes: fired at each region
+    step = fuzzy.adjusted(system, mf={"texture": {"Flat": {"b": 0.3}}})
+    assert step._affine_nodes((False, False, True), 2e-2) is None
+    assert system._affine_nodes((False, False, True), 2e-2) is not None
+    rng = np.random.default_rng(2)
+    a, b = rng.random((2, 2, 20_000)).astype(np.float32)
+    c = rng.random((1, 20_000)).astype(np.float32)
+    c[0, :2000] = np.linspace(0.29, 0.31, 2000)
+    exact = step.evaluate_exact(a, b, np.broadcast_to(c, a.shape))
+    assert np.max(np.abs(step.rate(a, b, c, tolerance=2e-2) - exact)) <= 1e-5
+
+
+def test_the_shipped_sugeno_rule_base_is_census_where_flat_and_the_mean_in_texture(registry, pair):
+    """fusion-confidence in the fuzzy fuser, pixel support: census alone where the texture is
+    Flat only, the weighted sum's mean where it is Textured only, a blend between."""
+    from fusionstereo.matching.types import StereoPair
+    left, right = pair.left.copy(), pair.right.copy()
+    left[:, :40], right[:, :40] = 0.5, 0.5          # a flat stretch beside the textured scene
+    pair = StereoPair(left, right, pair.disparities)
+    support = Support("pixels", radius=1, bounded=True)
+    scores = _scores(registry, pair, support)
+    fuser = registry.create("fuser", "fuzzy", {"rulebase": "fusion-confidence", "radius": 2})
+    fused = fuser.fuse(scores, FuseContext(pair.left, pair.right, support))["score"]
+    c, z = scores["census"].values, scores["zncc"].values
+    assert np.array_equal(np.isnan(fused), np.isnan(c) | np.isnan(z))
+    tex = np.broadcast_to(confidence.window_confidence("texture", pair.left, 2)[None], c.shape)
+    flat, textured = (tex <= 0.3) & ~np.isnan(fused), (tex >= 0.7) & ~np.isnan(fused)
+    assert flat.sum() > 100 and textured.sum() > 100
+    assert np.allclose(fused[flat], c[flat], atol=1e-5)
+    assert np.allclose(fused[textured], 0.5 * (c + z)[textured], atol=1e-5)
+    # its consequents are study factors, named by the inputs they multiply
+    more = registry.create("fuser", "fuzzy", {"rulebase": "fusion-confidence", "radius": 2,
+                                              "mf": {"score": {"Census": {"census": 0.5, "c": 0.25}}}})
+    shifted = more.fuse(scores, FuseContext(pair.left, pair.right, support))["score"]
+    assert np.allclose(shifted[flat], 0.5 * c[flat] + 0.25, atol=1e-5)
+    with pytest.raises(fuzzy.FuzzyError, match=r"a linear term's parameters are census, zncc, texture, c"):
+        fuzzy.adjusted(fuzzy.load("fusion-confidence"), mf={"score": {"Mean": {"p1": 1.0}}})

@@ -81,7 +81,7 @@ def test_builtin_segmenters_pass(registry, name):
     assert check_segmenter(registry.create("segmenter", name, {"n_segments": 40}), examples=5).passed
 
 
-@pytest.mark.parametrize("name", ["radiometric-36", "consensus-27", "fusion-texture"])
+@pytest.mark.parametrize("name", ["radiometric-36", "consensus-27", "fusion-texture", "fusion-confidence"])
 def test_builtin_rulebases_pass(registry, name):
     assert check_rulebase(registry.create("rulebase", name), examples=10).passed
 

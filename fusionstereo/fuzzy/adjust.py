@@ -3,7 +3,8 @@
 Membership-function parameters are named by MATLAB's letters for each function (trimf
 ``a b c``, trapmf ``a b c d``, gaussmf ``sigma c``, gbellmf ``a b c``, sigmf ``a c``, smf /
 zmf / linsmf / linzmf ``a b``, gauss2mf ``sigma1 c1 sigma2 c2``, pimf ``a b c d``, dsigmf /
-psigmf ``a1 c1 a2 c2``, constant ``c``), so that a dotted path ends in a scalar:
+psigmf ``a1 c1 a2 c2``, constant ``c``; a linear Sugeno term's coefficients by the names of
+the inputs they multiply, its constant ``c``), so that a dotted path ends in a scalar:
 
     mf = { texture = { Flat = { b = 0.6 } } }        # pipeline.fuser.mf.texture.Flat.b
     rule_weights = { "3" = 0.5 }                     # pipeline.fuser.rule_weights.3
@@ -64,7 +65,9 @@ def adjusted(system: FuzzySystem, mf: dict | None = None, rule_weights: dict | N
                 raise FuzzyError(f"{where}: mf.{vname}.{tname}: variable {vname!r} has no term "
                                  f"{tname!r}{did_you_mean(tname, list(by_name))}; terms: {', '.join(by_name)}")
             term = by_name[tname]
-            letters = LETTERS.get(term.kind)
+            # a linear Sugeno term's coefficients are named by the inputs they multiply
+            letters = (tuple(v.name for v in out.inputs) + ("c",) if term.kind == "linear"
+                       else LETTERS.get(term.kind))
             if letters is None:
                 raise FuzzyError(f"{where}: mf.{vname}.{tname}: a {term.kind} term has no named "
                                  "parameters")

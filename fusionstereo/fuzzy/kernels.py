@@ -364,3 +364,67 @@ def grid_volume(codes, lo, rstep, cell, frac, a, b, base, scale, out):
             if layered:
                 v += frac[k] * (np.float32(codes[m + 1, i, j]) - v)
             ro[k] = nan if np.isnan(x) | np.isnan(y) else base + scale * v
+
+
+
+@njit(cache=True, nogil=True, inline="always", fastmath=GRID_MATH)
+def _term(c, x, lo, hi):
+    return c * min(max(x, lo), hi)
+
+
+@njit(cache=True, parallel=True, fastmath=GRID_MATH)
+def affine_volume(const, coef, lo, hi, a, b, c, out):
+    """out[d, k] = const[k] + sum_i coef[i, k] x clip(x_i[d, k], lo[i], hi[i]) over the first
+    K = coef.shape[0] (1 to 3) of the planes a, b, c: a rule base affine in its score inputs
+    once the per-region inputs are fixed (first-order Sugeno rules whose antecedents read
+    confidences alone). const, coef: N and K x N float32 (NaN const gives NaN); planes D x N
+    float32 (unused ones may be any of the others); out D x N float32, NaN where a plane is.
+    One pass over each row, a vector loop without gathers, near a weighted sum's speed (pixel
+    blocks outermost, tried so as to keep the coefficients in cache, broke the prefetcher's
+    streams and took twice as long)."""
+    D, N = out.shape
+    K = coef.shape[0]
+    nan = np.float32(np.nan)
+    c0 = coef[0]
+    c1 = coef[min(1, K - 1)]
+    c2 = coef[min(2, K - 1)]
+    l0, l1, l2 = lo[0], lo[min(1, K - 1)], lo[min(2, K - 1)]
+    h0, h1, h2 = hi[0], hi[min(1, K - 1)], hi[min(2, K - 1)]
+    for d in prange(D):
+        ra, rb, rc, ro = a[d], b[d], c[d], out[d]
+        if K == 1:
+            for k in range(N):
+                x = ra[k]
+                v = const[k] + _term(c0[k], x, l0, h0)
+                ro[k] = nan if np.isnan(x) else v
+        elif K == 2:
+            for k in range(N):
+                x, y = ra[k], rb[k]
+                v = const[k] + _term(c0[k], x, l0, h0) + _term(c1[k], y, l1, h1)
+                ro[k] = nan if np.isnan(x) | np.isnan(y) else v
+        else:
+            for k in range(N):
+                x, y, z = ra[k], rb[k], rc[k]
+                v = (const[k] + _term(c0[k], x, l0, h0) + _term(c1[k], y, l1, h1)
+                     + _term(c2[k], z, l2, h2))
+                ro[k] = nan if np.isnan(x) | np.isnan(y) | np.isnan(z) else v
+
+
+@njit(cache=True, parallel=True)
+def along_nodes(table, lo, rstep, x, out):
+    """Rows of ``table`` (R x M, float64, on M uniform nodes from lo, 1 / step = rstep)
+    interpolated linearly at each x (N; clipped to the nodes; NaN gives NaN): out R x N
+    float32."""
+    R, M = table.shape
+    top = np.float64(M - 1)
+    for k in prange(x.size):
+        v = x[k]
+        if np.isnan(v):
+            for r in range(R):
+                out[r, k] = np.nan
+            continue
+        u = min(max((v - lo) * rstep, 0.0), top)
+        i = min(np.int64(u), M - 2)
+        f = u - i
+        for r in range(R):
+            out[r, k] = table[r, i] + f * (table[r, i + 1] - table[r, i])

@@ -20,13 +20,16 @@ def surface_figure(system, path, inputs=(0, 1), output=0, points=61, exact=True)
         if v in system.outputs and system.kind == "sugeno":
             ax.text(0.5, 0.5, "Sugeno output: " + ", ".join(t.name for t in v.terms),
                     ha="center", va="center", transform=ax.transAxes, fontsize=8)
+        elif not v.terms:
+            ax.text(0.5, 0.5, "no terms: read by linear outputs alone", ha="center",
+                    va="center", transform=ax.transAxes, fontsize=8)
         else:
             for t in v.terms:
                 ax.plot(x, t.degree(x), label=t.name)
+            ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
         ax.set_title(f"{'input' if v in system.inputs else 'output'} {v.name}", fontsize=9)
         ax.set_ylim(-0.02, 1.05)
         ax.tick_params(labelsize=7)
-        ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     mids = [0.5 * (v.range[0] + v.range[1]) for v in system.inputs]
     out_var = system.outputs[output]
     if len(system.inputs) == 1:

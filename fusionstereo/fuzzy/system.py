@@ -24,6 +24,9 @@ GRID_POINTS = 100001  # exact path for terms that are not piecewise linear
 TABLE_TOLERANCE = 1e-3
 TABLE_WORK = 3e10    # about a minute of numpy on one core: beyond it, no table is built
 EXACT_LIMIT = 2_000_000   # values a volume may be rated on the exact path (some seconds)
+AFFINE_CHUNK = 16384      # regions fired at once on the affine path: its arrays stay in cache
+# nodes over a single confidence's range on the affine path, read linearly between them
+AFFINE_NODES = 4097
 
 
 class FuzzyError(FusionStereoError):
@@ -216,9 +219,11 @@ class FuzzySystem:
     # -- inference ---------------------------------------------------------------------
     def firing(self, xs: list[np.ndarray]) -> np.ndarray:
         """Rule strengths (R x N) for flattened, clipped inputs (weights applied)."""
-        degrees = []
-        for v, x in zip(self.inputs, xs):
-            degrees.append([t.degree(x) for t in v.terms])
+        # only the terms some rule reads: a rule base of confidences alone is fired once per
+        # region with its score inputs left as placeholders
+        used = {(i, abs(t) - 1) for rule in self.rules for i, t in enumerate(rule.antecedent) if t}
+        degrees = [[v.terms[j].degree(x) if (i, j) in used else None for j in range(len(v.terms))]
+                   for i, (v, x) in enumerate(zip(self.inputs, xs))]
         N = xs[0].shape[0]
         out = np.empty((len(self.rules), N))
         tnorm, snorm = norms.TNORMS[self.and_method], norms.SNORMS[self.or_method]
@@ -361,31 +366,39 @@ class FuzzySystem:
                 val = (at * x).sum(axis=1) / at.sum(axis=1)
         return np.where(empty, no_fire, val)
 
-    def _sugeno(self, o, strengths, xs):
-        out = self.outputs[o]
-        num = np.zeros(strengths.shape[1])
-        den = np.zeros(strengths.shape[1])
+    def _sugeno_heights(self, o, strengths):
+        """(term, height) of each rule deciding output o, and the sum of the heights."""
+        heights, den = [], np.zeros(strengths.shape[1])
         for r, rule in enumerate(self.rules):
             c = rule.consequent[o]
             if c == 0:
                 continue
-            term = out.terms[abs(c) - 1]
-            if term.kind == "constant":
-                z = np.full(strengths.shape[1], term.params[0])
-            else:
-                z = term.params[-1] + sum(p * x for p, x in zip(term.params[:-1], xs))
             w = strengths[r]
             h = rule.hedge(len(self.inputs) + o)
             if h != 1.0:
                 w = w ** (1.0 / h)
             if c < 0:    # NOT raises the height of a rule that fires, not of one that does not
                 w = np.where(strengths[r] > 0, 1.0 - w, 0.0)
-            num += w * z
+            heights.append((self.outputs[o].terms[abs(c) - 1], w))
             den += w
+        return heights, den
+
+    def _sugeno_divide(self, o, num, den):
         if self.defuzz == "wtsum":
             return num
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(den > 0, num / np.where(den > 0, den, 1.0), self._no_fire_value(out))
+            return np.where(den > 0, num / np.where(den > 0, den, 1.0),
+                            self._no_fire_value(self.outputs[o]))
+
+    def _sugeno(self, o, strengths, xs):
+        heights, den = self._sugeno_heights(o, strengths)
+        num = np.zeros(strengths.shape[1])
+        for term, w in heights:
+            if term.kind == "constant":
+                num += w * term.params[0]
+            else:
+                num += w * (term.params[-1] + sum(p * x for p, x in zip(term.params[:-1], xs)))
+        return self._sugeno_divide(o, num, den)
 
     def evaluate_exact(self, *inputs, points=None):
         flat, shape, nan = self._prepare(inputs)
@@ -449,7 +462,11 @@ class FuzzySystem:
         flat = [np.ascontiguousarray(np.broadcast_to(a, (a.shape[0],) + region)).reshape(a.shape[0], -1)
                 for a in arrays]
         out = np.empty((D, flat[0].shape[1]), np.float32)
-        grid = self.grid(tuple(a.shape[0] == 1 and D > 1 for a in arrays), tolerance)
+        per_region = tuple(a.shape[0] == 1 and D > 1 for a in arrays)
+        if self.affine_inputs(per_region):
+            self._affine_rate(flat, per_region, out, tolerance)
+            return out.reshape((D,) + region)
+        grid = self.grid(per_region, tolerance)
         if grid is not None:
             grid.rate(flat, out)
             return out.reshape((D,) + region)
@@ -472,6 +489,112 @@ class FuzzySystem:
         else:
             kernels.lut3_volume(table.outputs[0], table.lo, table.step, *flat, out)
         return out.reshape((D,) + region)
+
+    def affine_inputs(self, per_region: tuple[bool, ...]) -> bool:
+        """Whether the first output is affine in the inputs not marked ``per_region`` once
+        those are fixed: a Sugeno system whose output terms are constant or linear and whose
+        rules deciding that output read per-region inputs alone (confidences). Such a
+        system rates a score volume exactly at a weighted sum's cost (``rate``)."""
+        if self.kind != "sugeno" or not any(per_region) or not 1 <= per_region.count(False) <= 3:
+            return False
+        for rule in self.rules:
+            if rule.consequent[0] == 0:
+                continue
+            if any(t and not per_region[i] for i, t in enumerate(rule.antecedent)):
+                return False
+        return True
+
+    def _affine_rate(self, flat, per_region, out, tolerance) -> None:
+        """``rate`` for a system of ``affine_inputs``: the output's constant and its
+        coefficient of each score input per region, then one multiply-add per score voxel
+        and input (kernels.affine_volume). The rules are fired at every region, or, with a
+        single confidence, read from ``_affine_nodes`` (a few reads per region instead of
+        every rule's terms) when those are within ``tolerance``."""
+        n = flat[0].shape[1]
+        scores = [i for i, r in enumerate(per_region) if not r]
+        nodes = self._affine_nodes(per_region, tolerance) if n > 4 * AFFINE_NODES else None
+        if nodes is not None:
+            c = per_region.index(True)
+            lo, hi = self.inputs[c].range
+            both = np.empty((len(scores) + 1, n), np.float32)
+            kernels.along_nodes(nodes, lo, (AFFINE_NODES - 1) / (hi - lo), flat[c][0], both)
+            const, coef = both[0], both[1:]
+        else:
+            const = np.empty(n, np.float32)
+            coef = np.empty((len(scores), n), np.float32)
+            for s in range(0, n, AFFINE_CHUNK):
+                e = min(s + AFFINE_CHUNK, n)
+                const[s:e], coef[:, s:e] = self._affine_coefficients(
+                    [f[0, s:e] if r else None for f, r in zip(flat, per_region)], e - s)
+        lo = np.array([self.inputs[i].range[0] for i in scores], np.float32)
+        hi = np.array([self.inputs[i].range[1] for i in scores], np.float32)
+        planes = [flat[i] for i in scores]
+        planes += [planes[0]] * (3 - len(planes))
+        kernels.affine_volume(const, coef, lo, hi, *planes, out)
+
+    def _affine_nodes(self, per_region, tolerance):
+        """The constant and coefficients (1 + K rows) on AFFINE_NODES uniform nodes of the
+        range of the only confidence, when linear reading between them stays within
+        ``tolerance`` of the output range: twice its deviation at every cell's middle
+        (where a smooth stretch strays most, and a term's corner inside the cell at least
+        half as much as at the corner) is held to it; a term that jumps, as a linzmf whose
+        corners meet, fails. Else None."""
+        key = ("affine", per_region, float(tolerance))
+        if key not in self._grids:
+            table = None
+            if per_region.count(True) == 1:
+                c = per_region.index(True)
+                lo, hi = self.inputs[c].range
+                at = np.linspace(lo, hi, AFFINE_NODES)
+                mid = 0.5 * (at[:-1] + at[1:])
+                table = np.vstack(self._affine_coefficients(
+                    [at if i == c else None for i in range(len(per_region))], AFFINE_NODES))
+                exact = np.vstack(self._affine_coefficients(
+                    [mid if i == c else None for i in range(len(per_region))], mid.size))
+                read = 0.5 * (table[:, :-1] + table[:, 1:])
+                dev = np.abs(exact - read)
+                dev[np.isnan(exact) & np.isnan(read)] = 0.0
+                reach = [1.0] + [max(abs(v) for v in self.inputs[i].range)
+                                 for i, r in enumerate(per_region) if not r]
+                span = (self.outputs[0].range[1] - self.outputs[0].range[0]) or 1.0
+                worst = np.nan_to_num((dev * np.array(reach)[:, None]).sum(axis=0), nan=np.inf).max()
+                # a corner of a piecewise-linear term inside a cell strays most at the corner,
+                # and the middle sees at least half of that
+                if not 2.0 * worst <= tolerance * span:
+                    table = None
+            self._grids[key] = table
+        return self._grids[key]
+
+    def _affine_coefficients(self, values, n):
+        """(constant, coefficient of each score input) of the first output at n regions;
+        ``values`` holds each per-region input's values, None for a score input."""
+        zeros = np.zeros(n)     # the rules read no score: a placeholder of the right length
+        xs, nan = [], np.zeros(n, bool)
+        for v, x in zip(self.inputs, values):
+            if x is None:
+                xs.append(zeros)
+                continue
+            x = x.astype(np.float64)
+            nan |= np.isnan(x)
+            xs.append(np.clip(np.nan_to_num(x, nan=v.range[0]), *v.range))
+        heights, den = self._sugeno_heights(0, self.firing(xs))
+        region = [i for i, x in enumerate(values) if x is not None]
+        scores = [i for i, x in enumerate(values) if x is None]
+        num, nums = np.zeros(n), np.zeros((len(scores), n))
+        for term, w in heights:
+            p = term.params
+            if term.kind == "constant":
+                num += w * p[0]
+                continue
+            num += w * (p[-1] + sum(p[i] * xs[i] for i in region))
+            for row, i in enumerate(scores):
+                nums[row] += w * p[i]
+        if self.defuzz != "wtsum":  # where no rule fires: the no-fire constant, no share of a score
+            fired = den > 0
+            inv = np.divide(1.0, den, out=np.zeros(n), where=fired)
+            num = np.where(fired, num * inv, self._no_fire_value(self.outputs[0]))
+            nums *= inv
+        return np.where(nan, np.nan, num), nums
 
     def grid(self, per_region: tuple[bool, ...], tolerance: float = TABLE_TOLERANCE):
         """The grid table (see ``fuzzy.grid``) for score-volume inputs, of which ``per_region``

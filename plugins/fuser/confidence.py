@@ -47,9 +47,10 @@ def window_confidence(kind: str, left: np.ndarray, radius: int) -> np.ndarray:
     """texture or saturation of the left view, H x W float32."""
     g = grey(left)
     if kind == "texture":
+        # OpenCV's float32 arithmetic: the fuzzy fuser's whole budget is some tens of ms
         m = _box_mean(g, radius)
-        var = np.maximum(_box_mean(g * g, radius) - m * m, 0.0)
-        return (1.0 - np.exp(-np.sqrt(var) / TEXTURE_SCALE)).astype(np.float32)
+        var = cv2.max(cv2.subtract(_box_mean(g * g, radius), cv2.multiply(m, m)), 0.0)
+        return 1.0 - cv2.exp(cv2.sqrt(var) * np.float32(-1.0 / TEXTURE_SCALE))
     clipped = ((g <= 2.5 / 255) | (g >= 252.5 / 255)).astype(np.float32)
     return _box_mean(clipped, radius).astype(np.float32)
 

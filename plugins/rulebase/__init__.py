@@ -30,8 +30,18 @@ class FusionTexture(RuleBaseFile):
     path = str(HERE / "fusion-texture.toml")
 
 
+class FusionConfidence(RuleBaseFile):
+    """Census and ZNCC weighed by texture: first-order Sugeno rules on the confidence alone,
+    so that the fuzzy fuser rates a volume exactly at a weighted sum's cost."""
+
+    name = "fusion-confidence"
+    summary = "census, zncc weighed by texture (Sugeno): census alone where flat, mean in texture"
+    path = str(HERE / "fusion-confidence.toml")
+
+
 @hookimpl
 def register_rulebases(register):
     register(Radiometric36)
     register(Consensus27)
     register(FusionTexture)
+    register(FusionConfidence)
