@@ -4,7 +4,8 @@ disparities 0..63).
     python benchmarks/bench_core.py [--repeats 7]    # exit 1 if a target is missed
 
 Every ratio is the median over repeats of (time / SGBM's time in the same repeat), SGBM and the
-thing measured run back to back so that the machine's drift cancels. Each repeat gets a
+thing measured run back to back so that the machine's drift cancels; the range of the
+repeats' ratios follows in brackets. Each repeat gets a
 fresh pair (the right view's grey levels raised by one more 8-bit step), the stage cache is
 off, and one warm-up call first loads numba's compiled code.
 
@@ -75,8 +76,9 @@ def fuzzy_fuser(b, reg, support, rulebase, repeats=None):
     r = statistics.median(ratios)
     met = r <= 1.5
     b.ok &= met
-    print(f"{'fuse: ' + rulebase + ' / weighted sum':44s} {tf:8.3f} s {r:7.2f} x wsum   "
-          f"<= 1.5 x  {'MET' if met else 'MISSED'} (weighted sum {tw * 1000:.0f} ms)")
+    print(f"{'fuse: ' + rulebase + ' / weighted sum':44s} {tf:8.3f} s {r:7.2f} x wsum "
+          f"[{min(ratios):.2f}-{max(ratios):.2f}]  <= 1.5 x  {'MET' if met else 'MISSED'} "
+          f"(weighted sum {tw * 1000:.0f} ms)")
 
 
 class Bench:
@@ -104,17 +106,22 @@ class Bench:
             tx = time.perf_counter() - t
             ratios.append(tx / ts)
             seconds.append(tx)
+        self.spread = (min(ratios), max(ratios))
         return statistics.median(ratios), statistics.median(seconds), out
 
     def line(self, what, ratio, seconds, target=None, aim=None):
-        flag = ""
+        """One figure, its MET / MISSED, and the range of the repeats' ratios: on a shared
+        host they can differ by a factor of two, which a verdict near the target should be
+        read against."""
+        lo, hi = self.spread
+        flag = f"[{lo:.2f}-{hi:.2f}]  "
         if target is not None:
             met = ratio <= target
             self.ok &= met
-            flag = f"<= {target:g} x  {'MET' if met else 'MISSED'}"
+            flag += f"<= {target:g} x  {'MET' if met else 'MISSED'}"
             if aim is not None:
                 flag += f" (aim {aim:g} x: {'met' if ratio <= aim else 'not yet'})"
-        print(f"{what:44s} {seconds:8.3f} s {ratio:7.2f} x SGBM   {flag}")
+        print(f"{what:44s} {seconds:8.3f} s {ratio:7.2f} x SGBM {flag}")
 
 
 def main() -> int:
