@@ -150,3 +150,21 @@ def test_sgm_in_a_pipeline(shift_pair):
            "costs": {"census": {}}, "selector": {"plugin": "sgm", "paths": 4}}
     out = Pipeline(cfg, cache=StageCache(enabled=False)).run(shift_pair)
     assert evaluate_pair(out.values, shift_pair)["nonocc_bad1"] < 5.0
+
+
+def test_every_ablation_pipeline_the_docs_cite_is_valid(registry):
+    """benchmarks/ablation/*.toml are the configurations behind the README's and the docs'
+    comparisons: each must pass the checks a study makes before any run (a rule-base path
+    misspelt in one would otherwise surface minutes into a benchmark)."""
+    import tomllib
+    from pathlib import Path
+
+    from fusionstereo.matching.pipeline import validate_pipeline
+    files = sorted((Path(__file__).parents[1] / "benchmarks" / "ablation").glob("*.toml"))
+    assert len(files) >= 5
+    for f in files:
+        validate_pipeline(tomllib.loads(f.read_text())["pipeline"], registry, where=f.name)
+    broken = tomllib.loads((files[0].parent / "fuzzy-confidence-tuned.toml").read_text())["pipeline"]
+    broken["fuser"]["mf"] = {"texture": {"Flatt": {"b": 0.6}}}
+    with pytest.raises(FusionStereoError, match="no term 'Flatt' .did you mean 'Flat'"):
+        validate_pipeline(broken, registry)
