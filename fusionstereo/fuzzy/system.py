@@ -452,8 +452,10 @@ class FuzzySystem:
     def rate(self, *inputs, tolerance=TABLE_TOLERANCE, exact_limit=EXACT_LIMIT) -> np.ndarray:
         """The first output for score volumes: each input D x ... (one value per disparity and
         region) or 1 x ... (one per region, the same at every disparity: a confidence), float32
-        D x ... out, NaN where any input is NaN. The compiled table serves (2 or 3 inputs,
-        within ``tolerance``); otherwise the exact path, on the broadcast inputs, up to
+        D x ... out, NaN where any input is NaN. A system affine in its score inputs
+        (``affine_inputs``: Sugeno rules on confidences alone) is rated exactly, at a
+        weighted sum's cost; else the grid table or the compiled table serves (2 or 3
+        inputs, within ``tolerance``); otherwise the exact path, on the broadcast inputs, up to
         ``exact_limit`` values: beyond, a FuzzyError says why the table cannot serve (the
         exact path on a full score volume takes minutes, which nobody asked for)."""
         arrays = [np.asarray(x, np.float32) for x in inputs]
