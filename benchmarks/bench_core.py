@@ -15,9 +15,9 @@ selector on radiometric-36) at most 5 x; every built-in cost in segment mode (SL
 in the default's pixel mode (3 x 3 windows cut to SLIC 1500 segments) at most 1.5 x, nmi
 3 x; the segmenters beside scikit-image's own functions on the same image; two threads
 against one (equal disparities, and the speed-up); the fuzzy fuser's step at most 1.5 x the
-weighted sum's on the same scores, and the default with it in place at most 10 x, for each
-shipped fusion rule base (fusion-confidence, Sugeno: the affine path; fusion-texture,
-Mamdani: the grid table).
+weighted sum's on the same scores, for each shipped fusion rule base (fusion-rated, the
+default's: the separable path; fusion-confidence: the affine path; fusion-texture, Mamdani:
+the grid table), and the default with the others and with the weighted sum in place.
 """
 from __future__ import annotations
 
@@ -51,13 +51,13 @@ PAPER = {
 }
 
 
-def fuzzy_fuser(b, reg, support, rulebase, repeats=None):
-    """The fuzzy fuser (``rulebase`` over census, zncc and texture) against the weighted sum
-    in the default's pixel mode, on the same fresh scores each repeat, its table (if any)
-    built before the first."""
+def fuzzy_fuser(b, reg, support, rulebase, inputs, repeats=None):
+    """The fuzzy fuser (``rulebase`` over ``inputs``) against the weighted sum in the
+    default's pixel mode, on the same fresh scores each repeat, its table (if any) built
+    before the first."""
     costs = [reg.create("cost", n) for n in ("census", "zncc")]
     wsum = reg.create("fuser", "weighted-sum")
-    fz = reg.create("fuser", "fuzzy", {"rulebase": rulebase, "radius": 5})
+    fz = reg.create("fuser", "fuzzy", {"rulebase": rulebase, "radius": 5, "inputs": inputs})
     ratios, seconds = [], []
     for k in range(-1, repeats or b.repeats):
         p = b.fresh(k)
@@ -149,8 +149,13 @@ def main() -> int:
     seg1500 = reg.create("segmenter", "slic", {"n_segments": 1500}).segment(pair.left)
     supports = {"segments": Support("segments", segmentation=seg800),
                 "pixels": Support("pixels", radius=1, bounded=True, segmentation=seg1500)}
-    for rulebase in ("fusion-confidence", "fusion-texture"):
-        fuzzy_fuser(b, reg, supports["pixels"], rulebase)
+    three = ["census", "zncc", "texture"]
+    for rulebase, inputs in (("fusion-rated", ["census", "zncc"]), ("fusion-confidence", three),
+                             ("fusion-texture", three)):
+        fuzzy_fuser(b, reg, supports["pixels"], rulebase, inputs)
+    mean = reg.get("matcher", "fusion").preset("mean")
+    r, s, _ = b.ratio(lambda p: Pipeline(mean, cache=StageCache(enabled=False)).run(p))
+    b.line("default with the weighted sum (fusion:mean)", r, s, 10)
     for name, pipeline in FUZZY_DEFAULTS.items():
         r, s, _ = b.ratio(lambda p, pl=pipeline: Pipeline(pl, cache=StageCache(enabled=False)).run(p))
         b.line(f"default, fuser {name}", r, s, 10)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import sys
 import time
 
 import cv2
@@ -11,16 +12,19 @@ from fusionstereo import DisparityMap, Matcher, Param, ParameterError, get_regis
 from fusionstereo.matching.pipeline import Pipeline, validate_pipeline
 
 # The best pipeline shipped: census and zero-mean NCC on 3 x 3 windows (the census has its own
-# 9 x 7 transform), semi-global matching on their mean, left-right check, unknown pixels filled
-# by a colour-weighted median, a robust plane per SLIC segment for outliers, a median and a
-# small colour-weighted median. Wider windows before SGM fatten edges. Mean bad1 over Motorcycle
-# and the shared scenes under paper-six (benchmarks/robustness.py): 18.3 % with radius 4 and
-# row hole filling, 16.1 % with radius 1, 14.9 % with this pipeline.
+# 9 x 7 transform), each rated by the fuzzy rule base fusion-rated and the ratings averaged,
+# semi-global matching on that, left-right check, unknown pixels filled by a colour-weighted
+# median, a robust plane per SLIC segment for outliers, a median and a small colour-weighted
+# median. Wider windows before SGM fatten edges. Mean bad1 over Motorcycle and the shared
+# scenes under paper-six (benchmarks/robustness.py): 18.3 % with radius 4 and row hole
+# filling, 16.1 % with radius 1, 14.8 % with the plain mean of the two costs (the preset
+# ``mean``), 14.5 % with this pipeline (2.47 and 2.40 % on the held-out scenes).
+DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-rated", "inputs": ["census", "zncc"]}
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},
     "costs": {"census": {}, "zncc": {}},
-    "fuser": {"plugin": "weighted-sum"},          # equal weights over whatever costs are set
+    "fuser": DEFAULT_FUSER,
     "selector": {"plugin": "sgm", "uniqueness": 25.0},
     "refiners": [{"plugin": "lr-check"}, {"plugin": "weighted-median", "stride": 2},
                  {"plugin": "plane-fit"}, {"plugin": "median"},
@@ -53,6 +57,7 @@ FUZZY_TEXTURE = dict(
 
 PRESETS = {
     "best": DEFAULT_PIPELINE,
+    "mean": dict(DEFAULT_PIPELINE, fuser={"plugin": "weighted-sum"}),
     "fuzzy-texture": FUZZY_TEXTURE,
     "paper-fuzzy-sgm": PAPER_FUZZY_SGM,
     "paper-mix": dict(PAPER_SEGMENTS, selector={"plugin": "argmax", "input": "dc2"}),
@@ -64,7 +69,12 @@ PRESETS = {
 class Fusion(Matcher):
     """The fusion pipeline as a matcher; its parameters are the pipeline's tables.
 
-    Presets (``Fusion.preset(name)``): ``best`` (the default), ``paper-mix`` (the paper's
+    The default's fuser rates census and zncc by name: where the costs are replaced or added
+    to (``--set 'costs={sad={}}'``) and the fuser is left as it is, the weighted sum fuses
+    whatever costs are set, and a note on stderr says so.
+
+    Presets (``Fusion.preset(name)``): ``best`` (the default), ``mean`` (the default with
+    the weighted sum of its two costs instead of their fuzzy ratings), ``paper-mix`` (the paper's
     plugin set with winner-takes-all on alpha NMI + (1 - alpha) gradient-SAD),
     ``paper-fuzzy`` (the paper's set with the 36-rule selector), ``paper-fuzzy-sgm`` (the
     paper's costs and rule base as a fuzzy fuser before SGM and the default's refiners),
@@ -84,13 +94,12 @@ class Fusion(Matcher):
     @classmethod
     def validate_params(cls, params, where, registry):
         # the stages, resolved without being built: a study checks its method this way
-        config = {k: v for k, v in params.items() if v is not None}
-        validate_pipeline(config, registry or get_registry(), where)
+        validate_pipeline(_config(params, quiet=True), registry or get_registry(), where)
 
     @staticmethod
     def plugins_used(params, registry) -> set:
         """(kind, name) of every stage of the pipeline these parameters make."""
-        config = {k: v for k, v in params.items() if v is not None}
+        config = _config(params, quiet=True)
         spec = validate_pipeline(config, registry or get_registry(), "pipeline")
         used = {("cost", name) for name, _ in spec["costs"].values()}
         used |= {("refiner", name) for name, _ in spec["refiners"]}
@@ -123,14 +132,34 @@ class Fusion(Matcher):
         return copy.deepcopy(PRESETS[name])
 
     def pipeline(self, **kwargs) -> Pipeline:
-        config = {k: v for k, v in self.params.items() if v is not None}
-        return Pipeline(config, **kwargs)
+        return Pipeline(_config(self.params), **kwargs)
 
     def match(self, pair, **kwargs):
         t = time.perf_counter()
         out = self.pipeline(**kwargs).run(pair)
         out.timings["total"] = time.perf_counter() - t
         return out
+
+
+_NOTED: set = set()
+
+
+def _config(params, quiet=False) -> dict:
+    """The pipeline table of the matcher's parameters. The default fuser rates census and
+    zncc by name; with other costs, or more, and that fuser left alone, the weighted sum fuses
+    them all (a cost added would otherwise be computed and ignored), said once per set of
+    costs."""
+    config = {k: v for k, v in params.items() if v is not None}
+    costs = config.get("costs") or {}
+    if config.get("fuser") == DEFAULT_FUSER and set(DEFAULT_FUSER["inputs"]) != set(costs):
+        config["fuser"] = {"plugin": "weighted-sum"}
+        key = tuple(costs)
+        if not quiet and key not in _NOTED:
+            _NOTED.add(key)
+            print(f"fusionstereo: the default's fuzzy fuser rates census and zncc; the costs "
+                  f"{', '.join(costs) or '(none)'} are fused by the weighted sum",
+                  file=sys.stderr, flush=True)
+    return config
 
 
 def _opencv_range(pair):

@@ -366,3 +366,87 @@ def test_the_shipped_sugeno_rule_base_is_census_where_flat_and_the_mean_in_textu
     assert np.allclose(shifted[flat], 0.5 * c[flat] + 0.25, atol=1e-5)
     with pytest.raises(fuzzy.FuzzyError, match=r"a linear term's parameters are census, zncc, texture, c"):
         fuzzy.adjusted(fuzzy.load("fusion-confidence"), mf={"score": {"Mean": {"p1": 1.0}}})
+
+
+def _one_score_rules(terms, rules, defuzz="wtaver"):
+    """Two score inputs; ``terms`` per input as (kind, params); ``rules`` as (input, term
+    index from 1, negative for NOT, weight, constant)."""
+    from fusionstereo.fuzzy.system import FuzzySystem, Rule, Term, Variable
+    inputs = [Variable(n, (0.0, 1.0), [Term(f"T{k}", kind, list(p)) for k, (kind, p) in enumerate(ts)])
+              for n, ts in zip(("s1", "s2"), terms)]
+    out = Variable("y", (0.0, 1.0), [Term(f"C{r}", "constant", [c]) for r, (_, _, _, c) in enumerate(rules)])
+    made = []
+    for r, (i, t, w, _) in enumerate(rules):
+        antecedent = [0, 0]
+        antecedent[i] = t
+        made.append(Rule(antecedent, [r + 1], w))
+    return FuzzySystem("one-score", inputs, [out], made, kind="sugeno", defuzz=defuzz)
+
+
+_pl_term = st.one_of(
+    _corners.map(lambda c: ("trimf", c)),
+    st.tuples(st.floats(-0.2, 1.0), _width, _width, _width).map(
+        lambda t: ("trapmf", (t[0], t[0] + t[1], t[0] + t[1] + t[2], t[0] + t[1] + t[2] + t[3]))))
+
+
+@settings(max_examples=30, deadline=None)
+@given(terms=st.tuples(st.lists(_pl_term, min_size=1, max_size=4), st.lists(_pl_term, min_size=1, max_size=4)),
+       picks=st.lists(st.tuples(st.integers(0, 1), st.integers(0, 3), st.booleans(),
+                                st.floats(0.1, 1.0), st.floats(0.0, 1.0)), min_size=1, max_size=8),
+       defuzz=st.sampled_from(["wtaver", "wtsum"]), seed=st.integers(0, 2**16))
+def test_rules_on_one_score_each_rate_a_volume_exactly(terms, picks, defuzz, seed):
+    """Zero-order Sugeno rules that read one score each through piecewise-linear terms: the
+    output is a ratio of sums of piecewise-linear functions of one input each, rated per
+    voxel from their knots; it equals the exact path (NOT, weights, scores outside the range,
+    regions where no rule fires and the no-fire value, NaN) to float32 rounding."""
+    rules = [(i, (t % len(terms[i]) + 1) * (-1 if negated else 1), w, c) for i, t, negated, w, c in picks]
+    system = _one_score_rules(terms, rules, defuzz)
+    assert system.separable_inputs((False, False)) is not None
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(-0.2, 1.2, (2, 3, 4000)).astype(np.float32)
+    a[0, 5], b[2, 8] = np.nan, np.nan
+    fused = system.rate(a, b)
+    exact = system.evaluate_exact(a, b)
+    assert np.array_equal(np.isnan(fused), np.isnan(exact))
+    # where the total firing is within 1e-5 of its largest of 0, the ratio is 0 / 0 in the
+    # limit, and the no-fire value is given (as at 0 exactly)
+    total = system.firing(system._prepare((a, b))[0]).sum(axis=0).reshape(a.shape)
+    ok = ~np.isnan(exact) & ((total > 3e-5 * total.max()) | (total == 0))
+    assert np.max(np.abs(fused[ok] - exact[ok])) <= 2e-5 * max(1.0, np.max(np.abs(exact[ok])))
+
+
+def test_the_one_score_path_takes_only_what_it_rates_exactly():
+    ramp = [("trimf", (-1.0, 0.0, 1.0)), ("trimf", (0.0, 1.0, 2.0))]
+    system = _one_score_rules((ramp, ramp), [(0, 1, 1.0, 0.0), (0, 2, 1.0, 1.0), (1, 2, 1.0, 0.5)])
+    assert system.separable_inputs((False, False)) is not None
+    # a term whose corners meet jumps: not continuous, found by the check when built
+    jump = _one_score_rules(([("trapmf", (0.2, 0.2, 0.6, 0.8))], ramp), [(0, 1, 1.0, 1.0), (1, 1, 1.0, 0.0)])
+    assert jump.separable_inputs((False, False)) is None
+    assert not np.isnan(jump.rate(*np.random.default_rng(0).random((2, 2, 50)).astype(np.float32),
+                                  tolerance=2e-2)).any()
+    # a rule that reads both scores, or a Mamdani system: other paths
+    assert fuzzy.load("radiometric-36").separable_inputs((False, False)) is None
+    assert fuzzy.load("fusion-confidence").separable_inputs((False, False, True)) is None
+
+
+def test_the_shipped_rating_rule_base_is_the_mean_of_two_ratings(registry, pair):
+    """fusion-rated: each cost's rating is the line through its four consequents at the
+    terms' peaks (0, 1/16, 15/16, 1), and the fused score their mean; a rule weight off 1
+    leaves the terms' sums uneven and takes the general kernel, still the exact path."""
+    support = Support("pixels", radius=1, bounded=True)
+    scores = _scores(registry, pair, support)
+    c, z = scores["census"].values, scores["zncc"].values
+    fuser = registry.create("fuser", "fuzzy", {"rulebase": "fusion-rated", "inputs": ["census", "zncc"]})
+    fused = fuser.fuse(scores, FuseContext(pair.left, pair.right, support))["score"]
+    system = fuzzy.load("fusion-rated")
+    peaks = [0.0, 0.0625, 0.9375, 1.0]
+    values = [t.params[0] for t in system.outputs[0].terms]
+
+    def rating(x):
+        return np.interp(x, peaks, values)
+    ok = ~np.isnan(fused)
+    assert np.array_equal(~ok, np.isnan(c) | np.isnan(z))
+    assert np.allclose(fused[ok], 0.5 * (rating(c[ok]) + rating(z[ok])), atol=1e-5)
+    uneven = fuzzy.adjusted(system, rule_weights={"2": 0.5})
+    exact = uneven.evaluate_exact(c[:, ok[0]], z[:, ok[0]])
+    assert np.allclose(uneven.rate(c[:, ok[0]], z[:, ok[0]]), exact, atol=1e-5, equal_nan=True)

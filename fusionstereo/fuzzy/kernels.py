@@ -428,3 +428,81 @@ def along_nodes(table, lo, rstep, x, out):
         f = u - i
         for r in range(R):
             out[r, k] = table[r, i] + f * (table[r, i + 1] - table[r, i])
+
+
+# pixels per chunk of separable_volume: its accumulators (2 x 1024 float32) stay in L1
+SEPARABLE_CHUNK = 1024
+
+
+@njit(cache=True, parallel=True, fastmath=GRID_MATH)
+def separable_volume(lo, hi, knots, num, den, wtsum, no_fire, floor, a, b, c, out):
+    """A rule base whose rules each read one score input through a piecewise-linear term
+    (zero-order Sugeno): out = sum_i N_i(x_i) / sum_i D_i(x_i) (``wtsum``: the numerator
+    alone), N_i and D_i continuous piecewise-linear functions of input i, each as
+    alpha + beta x + sum_k gamma_k |x - knot_k| over x clipped to [lo_i, hi_i]. num, den:
+    K x (2 + M) (alpha, beta, gammas; unused knots' gammas 0), knots K x M; planes a, b, c
+    D x N float32, the first K used; out D x N float32, ``no_fire`` where the denominator
+    is at most ``floor`` (0 in exact arithmetic: no rule fires), NaN where a used plane is.
+    Knots outermost within a chunk of pixels, so that each pass is a vector loop without
+    gathers; a NaN input is carried as a NaN to add, 0 for any other value. Tables and sums
+    float64."""
+    D, N = out.shape
+    K, M = knots.shape
+    nan = np.nan
+    for d in prange(D):
+        # float64 sums: near a root of the denominator its ratio magnifies their rounding
+        sn = np.empty(SEPARABLE_CHUNK)
+        sd = np.empty(SEPARABLE_CHUNK)
+        nanf = np.empty(SEPARABLE_CHUNK)
+        xs = np.empty(SEPARABLE_CHUNK)
+        ro = out[d]
+        planes = (a[d], b[d], c[d])
+        for s in range(0, N, SEPARABLE_CHUNK):
+            n = min(SEPARABLE_CHUNK, N - s)
+            for i in range(K):
+                row = planes[i]
+                l, h = lo[i], hi[i]
+                n0, n1, d0, d1 = num[i, 0], num[i, 1], den[i, 0], den[i, 1]
+                first = i == 0
+                for k in range(n):
+                    x = row[s + k]
+                    q = l if np.isnan(x) else min(max(np.float64(x), l), h)
+                    xs[k] = q
+                    sn[k] = (0.0 if first else sn[k]) + n0 + n1 * q
+                    sd[k] = (0.0 if first else sd[k]) + d0 + d1 * q
+                    nanf[k] = nan if np.isnan(x) else (0.0 if first else nanf[k])
+                for j in range(M):
+                    kn, gn, gd = knots[i, j], num[i, 2 + j], den[i, 2 + j]
+                    for k in range(n):
+                        t = abs(xs[k] - kn)
+                        sn[k] += gn * t
+                        sd[k] += gd * t
+            for k in range(n):
+                v = sn[k] if wtsum else (sn[k] / sd[k] if sd[k] > floor else no_fire)
+                ro[s + k] = v + nanf[k]
+
+
+@njit(cache=True, parallel=True, fastmath=GRID_MATH)
+def separable2_volume(lo, hi, knots, num, inv_den, a, b, out):
+    """separable_volume's common case in one pass: two score inputs, at most four knots each
+    (knots 2 x 4, num 2 x 6; padding gammas 0) and a constant denominator (the terms of each
+    input a partition of unity, as evenly spaced triangles are), given as its inverse. A
+    weighted sum's loop with eight absolute values more per voxel; NaN where a or b is."""
+    D, N = out.shape
+    l0, h0, l1, h1 = lo[0], hi[0], lo[1], hi[1]
+    c0 = (num[0, 0] + num[1, 0]) * inv_den
+    p0, p1 = num[0, 1] * inv_den, num[1, 1] * inv_den
+    a0, a1, a2, a3 = knots[0, 0], knots[0, 1], knots[0, 2], knots[0, 3]
+    b0, b1, b2, b3 = knots[1, 0], knots[1, 1], knots[1, 2], knots[1, 3]
+    g0, g1, g2, g3 = num[0, 2] * inv_den, num[0, 3] * inv_den, num[0, 4] * inv_den, num[0, 5] * inv_den
+    e0, e1, e2, e3 = num[1, 2] * inv_den, num[1, 3] * inv_den, num[1, 4] * inv_den, num[1, 5] * inv_den
+    for d in prange(D):
+        ra, rb, ro = a[d], b[d], out[d]
+        for k in range(N):
+            x0, y0 = ra[k], rb[k]
+            x = min(max(x0, l0), h0)
+            y = min(max(y0, l1), h1)
+            v = (c0 + p0 * x + p1 * y
+                 + g0 * abs(x - a0) + g1 * abs(x - a1) + g2 * abs(x - a2) + g3 * abs(x - a3)
+                 + e0 * abs(y - b0) + e1 * abs(y - b1) + e2 * abs(y - b2) + e3 * abs(y - b3))
+            ro[k] = np.float32(np.nan) if np.isnan(x0) | np.isnan(y0) else v

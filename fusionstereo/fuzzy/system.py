@@ -29,6 +29,18 @@ AFFINE_CHUNK = 16384      # regions fired at once on the affine path: its arrays
 AFFINE_NODES = 4097
 
 
+def _abs_form(at, values):
+    """(alpha, beta, gamma_1..m) with f(x) = alpha + beta x + sum_k gamma_k |x - at_k| for the
+    continuous piecewise-linear f through (at, values); at[0] and at[-1] the ends, the
+    interior points the knots."""
+    slopes = np.diff(values) / np.diff(at)
+    gamma = 0.5 * np.diff(slopes)
+    beta = 0.5 * (slopes[0] + slopes[-1])
+    knots = at[1:-1]
+    alpha = values[0] - beta * at[0] - np.sum(gamma * np.abs(at[0] - knots))
+    return np.array([alpha, beta, *gamma])
+
+
 class FuzzyError(FusionStereoError):
     """An invalid fuzzy system or rule-base file; the message names the file, line or rule."""
 
@@ -468,6 +480,10 @@ class FuzzySystem:
         if self.affine_inputs(per_region):
             self._affine_rate(flat, per_region, out, tolerance)
             return out.reshape((D,) + region)
+        separable = self.separable_inputs(per_region)
+        if separable is not None:
+            self._separable_kernel(separable, [f for f, r in zip(flat, per_region) if not r], out)
+            return out.reshape((D,) + region)
         grid = self.grid(per_region, tolerance)
         if grid is not None:
             grid.rate(flat, out)
@@ -597,6 +613,107 @@ class FuzzySystem:
             num = np.where(fired, num * inv, self._no_fire_value(self.outputs[0]))
             nums *= inv
         return np.where(nan, np.nan, num), nums
+
+    def separable_inputs(self, per_region: tuple[bool, ...]):
+        """The separable path's tables when the first output is a sum of functions of one
+        score input each over a sum of such functions: a zero-order Sugeno system whose
+        rules deciding it read one input each, a score (not ``per_region``), through a
+        piecewise-linear term without a hedge (NOT allowed), with no hedge or NOT on the
+        consequent, at most three score inputs. Each such sum is then piecewise linear in
+        its input, with knots at its terms' corners, and the output is rated exactly per
+        voxel by kernels.separable_volume; checked against the exact path on seeded points
+        when built. None when the system is not of this shape."""
+        key = ("separable", per_region)
+        if key not in self._grids:
+            self._grids[key] = self._separable_tables(per_region)
+        return self._grids[key]
+
+    def _separable_tables(self, per_region):
+        if self.kind != "sugeno":
+            return None
+        scores = [i for i, r in enumerate(per_region) if not r]
+        if not 1 <= len(scores) <= 3:
+            return None
+        out = self.outputs[0]
+        by_input = {i: [] for i in scores}
+        n_out = len(self.inputs)
+        for rule in self.rules:
+            c = rule.consequent[0]
+            if c == 0:
+                continue
+            read = [(i, t) for i, t in enumerate(rule.antecedent) if t]
+            term = out.terms[abs(c) - 1]
+            if (c < 0 or rule.hedge(n_out) != 1.0 or term.kind != "constant" or len(read) != 1
+                    or per_region[read[0][0]] or rule.hedge(read[0][0]) != 1.0):
+                return None
+            i, t = read[0]
+            mf = self.inputs[i].terms[abs(t) - 1]
+            if mf.kind not in PIECEWISE_LINEAR:
+                return None
+            by_input[i].append((mf, t < 0, rule.weight, term.params[0]))
+        lo = np.array([self.inputs[i].range[0] for i in scores], np.float64)
+        hi = np.array([self.inputs[i].range[1] for i in scores], np.float64)
+        knots, parts, dmax = [], [], 0.0
+        for row, i in enumerate(scores):
+            ks = sorted({float(k) for mf, _, _, _ in by_input[i] for k in as_trapezoid(mf.kind, mf.params)
+                         if lo[row] < k < hi[row]})
+            knots.append(ks)
+            at = np.array([lo[row], *ks, hi[row]])
+            nv, dv = np.zeros(at.size), np.zeros(at.size)
+            for mf, negated, weight, value in by_input[i]:
+                mu = mf.degree(at)
+                mu = 1.0 - mu if negated else mu
+                nv += weight * value * mu
+                dv += weight * mu
+            parts.append([_abs_form(at, nv), _abs_form(at, dv)])
+            dmax += float(np.max(np.abs(dv)))
+        width = max(1, max(len(k) for k in knots))
+        table_knots = np.zeros((len(scores), width))
+        num = np.zeros((len(scores), 2 + width))
+        den = np.zeros((len(scores), 2 + width))
+        for row, ks in enumerate(knots):
+            table_knots[row, :len(ks)] = ks
+            num[row, :2 + len(ks)] = parts[row][0]
+            den[row, :2 + len(ks)] = parts[row][1]
+        # the sums of the abs form (float64) leave about 1e-15 of the largest denominator
+        # where the exact one is 0 (no rule fires)
+        floor = 1e-12 * max(dmax, 1e-30)
+        tables = (lo, hi, table_knots, num, den, floor)
+        # a term that jumps (corners that meet) is not continuous: the check finds it
+        rng = np.random.default_rng(0)
+        pts = [rng.uniform(a, b, 20_000).astype(np.float32) for a, b in zip(lo, hi)]
+        full = [np.full(20_000, self.inputs[i].range[0]) for i in range(len(self.inputs))]
+        for row, i in enumerate(scores):
+            full[i] = pts[row]
+        want = self.evaluate_exact(*full)
+        want = want[0] if isinstance(want, tuple) else want
+        got = np.empty((1, 20_000), np.float32)
+        self._separable_kernel(tables, [p[None] for p in pts], got)
+        span = (out.range[1] - out.range[0]) or 1.0
+        # where the rules' total firing is within the floor of 0 the exact ratio is 0 / 0 in
+        # the limit: the kernel gives the no-fire value there, as the exact path does at 0
+        fired = self.firing(self._prepare(full)[0]).sum(axis=0) > 2.0 * floor
+        same_nan = np.array_equal(np.isnan(want), np.isnan(got[0]))
+        dev = np.abs(got[0] - want)[fired]
+        if not same_nan or not np.nanmax(dev, initial=0.0) <= 1e-5 * span:
+            return None
+        return tables
+
+    def _separable_kernel(self, tables, planes, out):
+        lo, hi, knots, num, den, floor = tables
+        constant = not np.any(den[:, 1:]) and float(den[:, 0].sum()) > floor
+        if len(planes) == 2 and knots.shape[1] <= 4 and constant and self.defuzz == "wtaver":
+            k4 = np.zeros((2, 4), np.float32)       # float32 here: the denominator is no
+            n4 = np.zeros((2, 6), np.float32)       # ratio's, rounding stays at 1e-7
+            k4[:, :knots.shape[1]] = knots
+            n4[:, :num.shape[1]] = num
+            kernels.separable2_volume(lo.astype(np.float32), hi.astype(np.float32), k4, n4,
+                                      np.float32(1.0 / den[:, 0].sum()), *planes, out)
+            return
+        planes = list(planes) + [planes[0]] * (3 - len(planes))
+        no_fire = self._no_fire_value(self.outputs[0])
+        kernels.separable_volume(lo, hi, knots, num, den, self.defuzz == "wtsum",
+                                 float(no_fire), floor, *planes, out)
 
     def grid(self, per_region: tuple[bool, ...], tolerance: float = TABLE_TOLERANCE):
         """The grid table (see ``fuzzy.grid``) for score-volume inputs, of which ``per_region``

@@ -13,11 +13,13 @@ from .mix import NORMALIZE, Mix, minmax
 class FuzzyFuser(Fuser):
     """``inputs`` name the rule base's inputs in its order: cost labels, or confidences
     (``texture``, ``saturation``, ``margin:COST``, ``peak-ratio:COST``, ``lr:COST``; see
-    docs/conventions.md). The first output of the rule base is the fused score, read from a
-    grid table (two score volumes, and at most one confidence: ``fuzzy.grid``) or else the
-    compiled multilinear table (2 or 3 inputs), whichever first is within ``tolerance`` of
-    the output range; else its exact path. NaN wherever an input is NaN, as the other
-    fusers."""
+    docs/conventions.md). The first output of the rule base is the fused score: rated
+    exactly per voxel when the rule base allows it (Sugeno rules on confidences alone, or
+    rules that read one score each through piecewise-linear terms: ``FuzzySystem.rate``),
+    else read from a grid table (two score volumes, and at most one confidence:
+    ``fuzzy.grid``) or the compiled multilinear table (2 or 3 inputs), whichever first is
+    within ``tolerance`` of the output range; else its exact path. NaN wherever an input is
+    NaN, as the other fusers."""
 
     name = "fuzzy"
     summary = "a rule base rates each (region, disparity) from scores and confidences"

@@ -39,9 +39,19 @@ class FusionConfidence(RuleBaseFile):
     path = str(HERE / "fusion-confidence.toml")
 
 
+class FusionRated(RuleBaseFile):
+    """Census and ZNCC each rated on four terms (steep at the ends), the ratings averaged:
+    zero-order Sugeno rules on one cost each, rated exactly at a few multiply-adds a voxel."""
+
+    name = "fusion-rated"
+    summary = "census, zncc each rated Poor/Weak/Strong/Excellent (Sugeno), ratings averaged"
+    path = str(HERE / "fusion-rated.toml")
+
+
 @hookimpl
 def register_rulebases(register):
     register(Radiometric36)
     register(Consensus27)
     register(FusionTexture)
     register(FusionConfidence)
+    register(FusionRated)
