@@ -618,8 +618,8 @@ class FuzzySystem:
         """The separable path's tables when the first output is a sum of functions of one
         score input each over a sum of such functions: a zero-order Sugeno system whose
         rules deciding it read one input each, a score (not ``per_region``), through a
-        piecewise-linear term without a hedge (NOT allowed), with no hedge or NOT on the
-        consequent, at most three score inputs. Each such sum is then piecewise linear in
+        piecewise-linear term without a hedge (NOT before it is allowed), with no hedge or NOT
+        on the consequent, at most three score inputs. Each such sum is then piecewise linear in
         its input, with knots at its terms' corners, and the output is rated exactly per
         voxel by kernels.separable_volume; checked against the exact path on seeded points
         when built. None when the system is not of this shape."""
@@ -703,8 +703,9 @@ class FuzzySystem:
         lo, hi, knots, num, den, floor = tables
         constant = not np.any(den[:, 1:]) and float(den[:, 0].sum()) > floor
         if len(planes) == 2 and knots.shape[1] <= 4 and constant and self.defuzz == "wtaver":
-            k4 = np.zeros((2, 4), np.float32)       # float32 here: the denominator is no
-            n4 = np.zeros((2, 6), np.float32)       # ratio's, rounding stays at 1e-7
+            # float32 is enough here: with a constant denominator no ratio magnifies rounding
+            k4 = np.zeros((2, 4), np.float32)
+            n4 = np.zeros((2, 6), np.float32)
             k4[:, :knots.shape[1]] = knots
             n4[:, :num.shape[1]] = num
             kernels.separable2_volume(lo.astype(np.float32), hi.astype(np.float32), k4, n4,
