@@ -41,6 +41,11 @@ def _abs_form(at, values):
     return np.array([alpha, beta, *gamma])
 
 
+def _three(planes):
+    """Score planes padded to the three the volume kernels take (the unused read nowhere)."""
+    return list(planes) + [planes[0]] * (3 - len(planes))
+
+
 class FuzzyError(FusionStereoError):
     """An invalid fuzzy system or rule-base file; the message names the file, line or rule."""
 
@@ -544,11 +549,14 @@ class FuzzySystem:
                 e = min(s + AFFINE_CHUNK, n)
                 const[s:e], coef[:, s:e] = self._affine_coefficients(
                     [f[0, s:e] if r else None for f, r in zip(flat, per_region)], e - s)
-        lo = np.array([self.inputs[i].range[0] for i in scores], np.float32)
-        hi = np.array([self.inputs[i].range[1] for i in scores], np.float32)
-        planes = [flat[i] for i in scores]
-        planes += [planes[0]] * (3 - len(planes))
-        kernels.affine_volume(const, coef, lo, hi, *planes, out)
+        lo, hi = self._ranges(scores)
+        kernels.affine_volume(const, coef, lo.astype(np.float32), hi.astype(np.float32),
+                              *_three([flat[i] for i in scores]), out)
+
+    def _ranges(self, indices):
+        """(lo, hi) float64 of the given inputs' ranges."""
+        return tuple(np.array([self.inputs[i].range[j] for i in indices], np.float64)
+                     for j in (0, 1))
 
     def _affine_nodes(self, per_region, tolerance):
         """The constant and coefficients (1 + K rows) on AFFINE_NODES uniform nodes of the
@@ -651,8 +659,7 @@ class FuzzySystem:
             if mf.kind not in PIECEWISE_LINEAR:
                 return None
             by_input[i].append((mf, t < 0, rule.weight, term.params[0]))
-        lo = np.array([self.inputs[i].range[0] for i in scores], np.float64)
-        hi = np.array([self.inputs[i].range[1] for i in scores], np.float64)
+        lo, hi = self._ranges(scores)
         knots, parts, dmax = [], [], 0.0
         for row, i in enumerate(scores):
             ks = sorted({float(k) for mf, _, _, _ in by_input[i] for k in as_trapezoid(mf.kind, mf.params)
@@ -711,10 +718,9 @@ class FuzzySystem:
             kernels.separable2_volume(lo.astype(np.float32), hi.astype(np.float32), k4, n4,
                                       np.float32(1.0 / den[:, 0].sum()), *planes, out)
             return
-        planes = list(planes) + [planes[0]] * (3 - len(planes))
         no_fire = self._no_fire_value(self.outputs[0])
         kernels.separable_volume(lo, hi, knots, num, den, self.defuzz == "wtsum",
-                                 float(no_fire), floor, *planes, out)
+                                 float(no_fire), floor, *_three(planes), out)
 
     def grid(self, per_region: tuple[bool, ...], tolerance: float = TABLE_TOLERANCE):
         """The grid table (see ``fuzzy.grid``) for score-volume inputs, of which ``per_region``
