@@ -225,42 +225,102 @@ class WeightedMedian(Refiner):
                                self.sigma_space, self.stride)
 
 
-@njit(cache=True)
-def _plane_fit(disp, labels, n, order, starts, iters, thresh, min_frac, seed):
+LCG_A = np.uint64(6364136223846793005)      # Knuth's MMIX generator, 64-bit state
+LCG_C = np.uint64(1442695040888963407)
+
+
+@njit(cache=True, nogil=True)
+def lcg_jump(n):
+    """(A, C) such that A s + C (mod 2^64) is the generator's state n steps after s, by
+    squaring (Brown, "Random number generation with arbitrary strides", 1994)."""
+    A, C = np.uint64(1), np.uint64(0)
+    ma, mc = LCG_A, LCG_C
+    while n > 0:
+        if n & 1:
+            A = A * ma
+            C = C * ma + mc
+        mc = (ma + np.uint64(1)) * mc
+        ma = ma * ma
+        n >>= 1
+    return A, C
+
+
+@njit(cache=True, nogil=True)
+def by_label(labels, n):
+    """Flat pixel indices grouped by label, raster order within a label (a counting sort:
+    a stable argsort of the labels), and where each label's run starts (n + 1 entries)."""
+    flat = labels.ravel()
+    starts = np.zeros(n + 1, np.int64)
+    for p in range(flat.size):
+        starts[flat[p] + 1] += 1
+    for s in range(n):
+        starts[s + 1] += starts[s]
+    pos = starts[:-1].copy()
+    order = np.empty(flat.size, np.int64)
+    for p in range(flat.size):
+        lab = flat[p]
+        order[pos[lab]] = p
+        pos[lab] += 1
+    return order, starts
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
     """RANSAC plane d = a x + b y + c per segment, refit by least squares on the inliers.
+
+    Segments run in parallel. One generator serves them all in segment order, three draws
+    per hypothesis, so each segment starts from the state the sequential loop would reach
+    there (a jump ahead over the fitted segments before it): the planes do not depend on
+    the number of threads.
 
     Returns (n, 4): a, b, c, inlier fraction (0 where no plane was fitted).
     """
     H, W = disp.shape
     planes = np.zeros((n, 4))
+    known = np.zeros(n, np.int64)
+    for s in prange(n):
+        c = 0
+        for j in range(starts[s], starts[s + 1]):
+            p = order[j]
+            if not np.isnan(disp[p // W, p % W]):
+                c += 1
+        known[s] = c
+    first = np.empty(n, np.uint64)
+    A, C = lcg_jump(3 * iters)
     state = np.uint64(seed * 2654435761 + 1)
     for s in range(n):
+        first[s] = state
+        m = starts[s + 1] - starts[s]
+        if m >= 3 and known[s] >= 3 and known[s] >= min_frac * m:
+            state = A * state + C
+    for s in prange(n):
         a0, a1 = starts[s], starts[s + 1]
-        m = a1 - a0
-        if m < 3:
+        m, k = a1 - a0, known[s]
+        if m < 3 or k < 3 or k < min_frac * m:
             continue
-        xs = np.empty(m)
-        ys = np.empty(m)
-        ds = np.empty(m)
-        k = 0
+        state = first[s]
+        xs = np.empty(k)
+        ys = np.empty(k)
+        ds = np.empty(k)
+        i = 0
         for j in range(a0, a1):
             p = order[j]
             y, x = p // W, p % W
             v = disp[y, x]
             if not np.isnan(v):
-                xs[k], ys[k], ds[k] = x, y, v
-                k += 1
-        if k < 3 or k < min_frac * m:
-            continue
+                xs[i], ys[i], ds[i] = x, y, v
+                i += 1
         best_in, ba, bb, bc = -1, 0.0, 0.0, 0.0
-        for it in range(iters):
-            idx = np.empty(3, np.int64)
-            for q in range(3):
-                state = state * np.uint64(6364136223846793005) + np.uint64(1442695040888963407)
-                idx[q] = np.int64((state >> np.uint64(33)) % np.uint64(k))
-            x1, y1, d1 = xs[idx[0]], ys[idx[0]], ds[idx[0]]
-            x2, y2, d2 = xs[idx[1]], ys[idx[1]], ds[idx[1]]
-            x3, y3, d3 = xs[idx[2]], ys[idx[2]], ds[idx[2]]
+        for _ in range(iters):
+            state = state * LCG_A + LCG_C
+            i0 = np.int64((state >> np.uint64(33)) % np.uint64(k))
+            state = state * LCG_A + LCG_C
+            i1 = np.int64((state >> np.uint64(33)) % np.uint64(k))
+            state = state * LCG_A + LCG_C
+            i2 = np.int64((state >> np.uint64(33)) % np.uint64(k))
+            x1, y1, d1 = xs[i0], ys[i0], ds[i0]
+            x2, y2, d2 = xs[i1], ys[i1], ds[i1]
+            x3, y3, d3 = xs[i2], ys[i2], ds[i2]
             det = (x2 - x1) * (y3 - y1) - (x3 - x1) * (y2 - y1)
             if abs(det) < 1e-9:
                 a, b, c = 0.0, 0.0, d1  # degenerate sample: try the fronto-parallel plane
@@ -288,14 +348,33 @@ def _plane_fit(disp, labels, n, order, starts, iters, thresh, min_frac, seed):
                 sxd += x * v
                 syd += y * v
                 sd += v
-        A = np.array([[sxx, sxy, sx], [sxy, syy, sy], [sx, sy, s1]])
+        M = np.array([[sxx, sxy, sx], [sxy, syy, sy], [sx, sy, s1]])
         rhs = np.array([sxd, syd, sd])
-        if abs(np.linalg.det(A)) > 1e-6:
-            sol = np.linalg.solve(A, rhs)
+        if abs(np.linalg.det(M)) > 1e-6:
+            sol = np.linalg.solve(M, rhs)
             ba, bb, bc = sol[0], sol[1], sol[2]
         planes[s, 0], planes[s, 1], planes[s, 2] = ba, bb, bc
         planes[s, 3] = best_in / m
     return planes
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _apply_planes(disp, labels, planes, min_inliers, thresh, replace_all):
+    """disp with each pixel of a segment whose plane has ``min_inliers`` taking the plane's
+    value (float32), where ``replace_all``, the pixel is unknown or it lies beyond ``thresh``."""
+    H, W = disp.shape
+    out = disp.copy()
+    t = np.float32(thresh)
+    for y in prange(H):
+        for x in range(W):
+            s = labels[y, x]
+            if not planes[s, 3] >= min_inliers:
+                continue
+            fit = np.float32(planes[s, 0] * x + planes[s, 1] * y + planes[s, 2])
+            v = disp[y, x]
+            if replace_all or np.isnan(v) or abs(v - fit) > t:
+                out[y, x] = fit
+    return out
 
 
 class PlaneFit(Refiner):
@@ -324,25 +403,12 @@ class PlaneFit(Refiner):
         seg = context.segmentation
         if seg is None:
             raise ParameterError("refiner 'plane-fit' needs a segmenter in the pipeline")
-        labels = seg.labels.ravel()
-        order = np.argsort(labels, kind="stable")
-        starts = np.searchsorted(labels[order], np.arange(seg.n + 1))
-        planes = _plane_fit(np.ascontiguousarray(disparity, np.float32), seg.labels, seg.n,
-                            order, starts, self.iterations, self.threshold, self.min_known,
-                            context.seed)
-        H, W = disparity.shape
-        yy, xx = np.mgrid[0:H, 0:W]
-        p = planes[seg.labels]
-        fit = (p[..., 0] * xx + p[..., 1] * yy + p[..., 2]).astype(np.float32)
-        ok = p[..., 3] >= self.min_inliers
-        if self.replace == "all":
-            use = ok
-        else:
-            with np.errstate(invalid="ignore"):
-                use = ok & (np.isnan(disparity) | (np.abs(disparity - fit) > self.threshold))
-        out = disparity.copy()
-        out[use] = fit[use]
-        return out
+        order, starts = by_label(seg.labels, seg.n)
+        disp = np.ascontiguousarray(disparity, np.float32)
+        planes = _plane_fit(disp, seg.n, order, starts, self.iterations, self.threshold,
+                            self.min_known, context.seed)
+        return _apply_planes(disp, seg.labels, planes, self.min_inliers, self.threshold,
+                             self.replace == "all")
 
 
 @hookimpl

@@ -101,3 +101,38 @@ def test_weighted_median_fills_a_hole_from_the_pixels_that_look_like_it(registry
     assert np.array_equal(out2, d2)
     known = np.isfinite(holed2)
     assert np.array_equal(out2[known], holed2[known])
+
+
+def test_generator_jump_ahead_equals_stepping():
+    from fusionstereo_plugins.refiner import LCG_A, LCG_C, lcg_jump
+
+    for n in (0, 1, 2, 3, 300, 12345):
+        s = 987654321
+        for _ in range(n):
+            s = (s * int(LCG_A) + int(LCG_C)) % 2 ** 64
+        A, C = lcg_jump(n)
+        assert (int(A) * 987654321 + int(C)) % 2 ** 64 == s, n
+
+
+def test_plane_fit_planes_do_not_depend_on_the_threads(registry):
+    from fusionstereo.matching.threads import n_threads, set_threads
+
+    H, W = 60, 90
+    yy, xx = np.mgrid[0:H, 0:W]
+    rng = np.random.default_rng(5)
+    labels = (yy // 10) * 9 + xx // 10          # 54 segments, each a plane of its own
+    slope = rng.normal(0, 0.1, (54, 2))
+    truth = slope[labels, 0] * xx + slope[labels, 1] * yy + labels * 0.5
+    noisy = (truth + rng.normal(0, 0.3, truth.shape)).astype(np.float32)
+    noisy[rng.random(truth.shape) < 0.3] = np.nan
+    seg = Segmentation.from_labels(labels)
+    before, out = n_threads(), []
+    try:
+        for k in (1, 2):
+            set_threads(k)
+            out.append(registry.create("refiner", "plane-fit", {"replace": "all"})
+                       .refine(noisy, ctx((H, W), seg)))
+    finally:
+        set_threads(before)
+    assert np.array_equal(out[0], out[1])
+    assert np.median(np.abs(out[0] - truth)) < 0.2
