@@ -275,7 +275,7 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
 
     Returns (n, 4): a, b, c, inlier fraction (0 where no plane was fitted).
     """
-    H, W = disp.shape
+    W = disp.shape[1]
     planes = np.zeros((n, 4))
     known = np.zeros(n, np.int64)
     for s in prange(n):
