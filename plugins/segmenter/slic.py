@@ -11,11 +11,12 @@ from numba import njit, prange
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _assign(lab, centers, step, wsp, labels, dist, bands):
+def _assign(L, A, B, centers, step, wsp, labels, dist, bands):
     """Each pixel to the nearest centre among those whose 2S x 2S window holds it. Bands of
     rows run in parallel; within a band the centres are visited in order, so the result is
-    the sequential one (ties go to the lower centre)."""
-    H, W, _ = lab.shape
+    the sequential one (ties go to the lower centre). L, A, B: the colour planes (H x W),
+    apart so that a window's row is three contiguous runs and the loop vectorises."""
+    H, W = L.shape
     K = centers.shape[0]
     for b in prange(bands):
         r0, r1 = b * H // bands, (b + 1) * H // bands
@@ -30,28 +31,33 @@ def _assign(lab, centers, step, wsp, labels, dist, bands):
             l0, a0, b0 = centers[k, 0], centers[k, 1], centers[k, 2]
             for y in range(y0, y1):
                 dy = y - cy
-                drow, lrow = dist[y], labels[y]
-                for x in range(x0, x1):
-                    dl = lab[y, x, 0] - l0
-                    da = lab[y, x, 1] - a0
-                    db = lab[y, x, 2] - b0
-                    dx = x - cx
+                drow, lrow = dist[y, x0:x1], labels[y, x0:x1]
+                lr, ar, br = L[y, x0:x1], A[y, x0:x1], B[y, x0:x1]
+                for i in range(x1 - x0):
+                    dl = lr[i] - l0
+                    da = ar[i] - a0
+                    db = br[i] - b0
+                    dx = (x0 + i) - cx
                     dd = dl * dl + da * da + db * db + wsp * (dx * dx + dy * dy)
-                    if dd < drow[x]:
-                        drow[x] = dd
-                        lrow[x] = k
+                    # selects, not a branch: the stores become masked vector stores
+                    better = dd < drow[i]
+                    drow[i] = dd if better else drow[i]
+                    lrow[i] = k if better else lrow[i]
 
 
 @njit(cache=True, nogil=True)
 def _slic_iterate(lab, centers, step, compactness, iters, bands):
     H, W, _ = lab.shape
+    L = np.ascontiguousarray(lab[..., 0])
+    A = np.ascontiguousarray(lab[..., 1])
+    B = np.ascontiguousarray(lab[..., 2])
     K = centers.shape[0]
     labels = -np.ones((H, W), np.int32)
     dist = np.empty((H, W), np.float64)
     wsp = (compactness / step) ** 2
     sums = np.zeros((K, 6), np.float64)
     for _ in range(iters):
-        _assign(lab, centers, step, wsp, labels, dist, bands)
+        _assign(L, A, B, centers, step, wsp, labels, dist, bands)
         # sequential: the order of the sums is the one every run uses
         sums[:] = 0.0
         for y in range(H):
