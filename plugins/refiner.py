@@ -117,49 +117,62 @@ class Median(Refiner):
         return out
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _median_at(y, x, bins, colour, radius, stride, wcolour, wspace, dmin, hist, out):
+    """out[y, x] = the weighted median of the votes of pixel (y, x)'s window; hist (one
+    float32 per bin) is zero on entry and on return."""
+    H, W = bins.shape
+    total = np.float32(0.0)
+    c0, c1, c2 = np.int32(colour[y, x, 0]), np.int32(colour[y, x, 1]), np.int32(colour[y, x, 2])
+    ylo = y - radius + ((max(0, y - radius) - (y - radius) + stride - 1) // stride) * stride
+    xlo = x - radius + ((max(0, x - radius) - (x - radius) + stride - 1) // stride) * stride
+    yhi, xhi = min(H, y + radius + 1), min(W, x + radius + 1)
+    # the bins voted for span [lo, hi]: only they are summed and cleared, so the cost
+    # does not grow with the disparity range
+    lo, hi = hist.size, -1
+    for yy in range(ylo, yhi, stride):
+        brow, crow = bins[yy], colour[yy]
+        srow = wspace[yy - y + radius]
+        for xx in range(xlo, xhi, stride):
+            b = brow[xx]
+            if b >= 0:
+                dist = (abs(c0 - np.int32(crow[xx, 0])) + abs(c1 - np.int32(crow[xx, 1]))
+                        + abs(c2 - np.int32(crow[xx, 2])))
+                w = wcolour[dist] * srow[xx - x + radius]
+                hist[b] += w
+                total += w
+                lo = min(lo, b)
+                hi = max(hi, b)
+    if hi < 0:
+        return
+    if total > 0.0:
+        half = np.float32(0.5) * total
+        acc = np.float32(0.0)
+        for k in range(lo, hi + 1):
+            acc += hist[k]
+            if acc >= half:
+                out[y, x] = k + dmin
+                break
+    hist[lo:hi + 1] = 0.0
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _weighted_median(bins, nbins, todo, colour, radius, stride, wcolour, wspace, dmin, out):
     """At each ``todo`` pixel, the weighted median of the disparity bins of its window (every
     ``stride``-th row and column): pixel q votes for bins[q] (-1: no vote) with weight
-    wcolour[L1 distance of the 8-bit colours] * wspace[offset]. colour: H x W x 3 uint8."""
+    wcolour[L1 distance of the 8-bit colours] * wspace[offset]. colour: H x W x 3 uint8.
+
+    The todo pixels gather where the views occlude, often in one half of the image, so the
+    rows go to the threads interleaved (row y to task y mod tasks), not in two halves."""
     H, W = bins.shape
-    for y in prange(H):
+    tasks = min(H, 64)
+    for t in prange(tasks):
         hist = np.zeros(nbins, np.float32)
-        for x in range(W):
-            if not todo[y, x]:
-                continue
-            total = np.float32(0.0)
-            c0, c1, c2 = np.int32(colour[y, x, 0]), np.int32(colour[y, x, 1]), np.int32(colour[y, x, 2])
-            ylo = y - radius + ((max(0, y - radius) - (y - radius) + stride - 1) // stride) * stride
-            xlo = x - radius + ((max(0, x - radius) - (x - radius) + stride - 1) // stride) * stride
-            yhi, xhi = min(H, y + radius + 1), min(W, x + radius + 1)
-            # the bins voted for span [lo, hi]: only they are summed and cleared, so the cost
-            # does not grow with the disparity range
-            lo, hi = nbins, -1
-            for yy in range(ylo, yhi, stride):
-                brow, crow = bins[yy], colour[yy]
-                srow = wspace[yy - y + radius]
-                for xx in range(xlo, xhi, stride):
-                    b = brow[xx]
-                    if b >= 0:
-                        dist = (abs(c0 - np.int32(crow[xx, 0])) + abs(c1 - np.int32(crow[xx, 1]))
-                                + abs(c2 - np.int32(crow[xx, 2])))
-                        w = wcolour[dist] * srow[xx - x + radius]
-                        hist[b] += w
-                        total += w
-                        lo = min(lo, b)
-                        hi = max(hi, b)
-            if hi < 0:
-                continue
-            if total > 0.0:
-                half = np.float32(0.5) * total
-                acc = np.float32(0.0)
-                for k in range(lo, hi + 1):
-                    acc += hist[k]
-                    if acc >= half:
-                        out[y, x] = k + dmin
-                        break
-            hist[lo:hi + 1] = 0.0
+        for y in range(t, H, tasks):
+            for x in range(W):
+                if todo[y, x]:
+                    _median_at(y, x, bins, colour, radius, stride, wcolour, wspace, dmin,
+                               hist, out)
 
 
 def weighted_median(d: np.ndarray, image: np.ndarray, todo: np.ndarray, radius: int,
