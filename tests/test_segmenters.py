@@ -1,7 +1,10 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import ndimage
 
+from fusionstereo.matching.types import Segmentation
 from fusionstereo.plugin.errors import ParameterError
 
 
@@ -53,3 +56,21 @@ def test_slic_deterministic(registry, shift_pair):
     a = registry.create("segmenter", "slic", {"n_segments": 50}).segment(shift_pair.left)
     b = registry.create("segmenter", "slic", {"n_segments": 50}).segment(shift_pair.left)
     assert np.array_equal(a.labels, b.labels)
+
+
+@given(st.integers(0, 2 ** 31 - 1), st.sampled_from([np.int8, np.int32, np.int64, np.uint16]),
+       st.integers(1, 40), st.integers(-5, 5000))
+@settings(max_examples=60, deadline=None)
+def test_relabelling_is_the_rank_among_the_labels_present(seed, dtype, n, offset):
+    # the counting path (small non-negative labels) and np.unique's (the rest) agree
+    rng = np.random.default_rng(seed)
+    hi = np.iinfo(dtype).max
+    values = rng.choice(np.arange(max(0, min(offset, hi - n)), min(hi, max(0, offset) + 3 * n)), n)
+    if np.issubdtype(dtype, np.signedinteger) and seed % 2:
+        values = values - np.int64(n)                  # some negative labels
+    labels = rng.choice(values, (7, 9)).astype(dtype)
+    seg = Segmentation.from_labels(labels)
+    _, inverse = np.unique(labels, return_inverse=True)
+    assert seg.labels.dtype == np.int32
+    assert np.array_equal(seg.labels, inverse.reshape(labels.shape))
+    assert seg.n == len(np.unique(labels))

@@ -114,6 +114,8 @@ class Pipeline:
     def segment(self, image: np.ndarray):
         if self.segmenter is None:
             return None
+        if not self.cache.enabled:       # no key to hash the image for (3 ms at 741 x 500)
+            return self.segmenter.segment(image)
         key = make_key(self.segmenter.cache_token(), array_key(image))
         seg = self.cache.get_or_compute("segment", key, lambda: self.segmenter.segment(image))
         seg.key = key
@@ -122,6 +124,9 @@ class Pipeline:
     def score(self, pair: StereoPair, support: Support) -> dict:
         out = {}
         for label, cost in self.costs.items():
+            if not self.cache.enabled:
+                out[label] = cost.score(pair.left, pair.right, pair.disparities, support)
+                continue
             key = make_key(cost.cache_token(), pair.key, support.token())
             out[label] = self.cache.get_or_compute(
                 "score", key,

@@ -20,7 +20,7 @@ def array_key(*arrays: np.ndarray | None) -> str:
             continue
         a = np.ascontiguousarray(a)
         h.update(f"{a.shape}{a.dtype}".encode())
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8))      # the buffer itself, not a copy of it
     return h.hexdigest()[:16]
 
 
@@ -116,10 +116,24 @@ class Segmentation:
 
     @classmethod
     def from_labels(cls, labels: np.ndarray, key: str = "") -> "Segmentation":
-        # Relabel to 0..n-1 so aggregation arrays are dense.
-        _, inverse = np.unique(labels, return_inverse=True)
-        labels = inverse.reshape(labels.shape).astype(np.int32)
-        return cls(labels, int(labels.max()) + 1 if labels.size else 0, key)
+        # Relabel to 0..n-1 so aggregation arrays are dense: each label becomes its rank
+        # among the labels present (np.unique's inverse), by a count where the labels are
+        # small non-negative integers (every built-in segmenter's: no sort, 7 ms -> 1 ms
+        # for 741 x 500), else by np.unique.
+        labels = np.asarray(labels)
+        if labels.size == 0:
+            return cls(labels.astype(np.int32), 0, key)
+        if (np.issubdtype(labels.dtype, np.integer) and labels.min() >= 0
+                and labels.max() < 4 * labels.size):
+            present = np.bincount(labels.ravel()) > 0
+            if present.all():
+                dense = labels.astype(np.int32)
+            else:
+                dense = (np.cumsum(present) - 1).astype(np.int32)[labels]
+        else:
+            _, inverse = np.unique(labels, return_inverse=True)
+            dense = inverse.reshape(labels.shape).astype(np.int32)
+        return cls(dense, int(dense.max()) + 1, key)
 
 
 @dataclass
