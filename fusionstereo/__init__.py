@@ -42,7 +42,7 @@ _PUBLIC = {
     # data passed between stages, and helpers costs share
     "StereoPair": "matching.types", "Scores": "matching.types", "Support": "matching.types",
     "Segmentation": "matching.types", "DisparityMap": "matching.types",
-    "grey": "matching.support", "Aggregator": "matching.support",
+    "grey": "matching.support", "empty_volume": "matching.buffers", "Aggregator": "matching.support",
     # matching from Python
     "match": "matching.api", "load_pair": "matching.api", "make_matcher": "matching.api",
     "evaluate_pair": "matching.metrics",

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..matching.buffers import empty_volume
 from ..plugin.errors import FusionStereoError
 from . import grid as grid_table
 from . import kernels, norms
@@ -480,7 +481,7 @@ class FuzzySystem:
         region = np.broadcast_shapes(*[a.shape[1:] for a in arrays])
         flat = [np.ascontiguousarray(np.broadcast_to(a, (a.shape[0],) + region)).reshape(a.shape[0], -1)
                 for a in arrays]
-        out = np.empty((D, flat[0].shape[1]), np.float32)
+        out = empty_volume((D, flat[0].shape[1]), np.float32)
         per_region = tuple(a.shape[0] == 1 and D > 1 for a in arrays)
         if self.affine_inputs(per_region):
             self._affine_rate(flat, per_region, out, tolerance)

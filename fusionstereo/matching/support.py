@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .buffers import empty_volume
+
 LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)  # ITU-R BT.601
 SEGMENTS, PIXELS = 0, 1   # mode codes the fused kernels take
 
@@ -264,7 +266,7 @@ class Aggregator:
 
     def volume(self, n_disparities: int) -> np.ndarray:
         """An empty float32 score volume, D x regions."""
-        return np.empty((n_disparities,) + self.region_shape, np.float32)
+        return empty_volume((n_disparities,) + self.region_shape, np.float32)
 
     def sum(self, terms: np.ndarray, d: int) -> np.ndarray:
         """(K x H x W) terms at disparity d -> (K+1) x regions sums (float64), last = matched

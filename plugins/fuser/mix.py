@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 from numba import njit, prange
 
-from fusionstereo import Fuser, Param, ParameterError
+from fusionstereo import Fuser, Param, ParameterError, empty_volume
 
 NORMALIZE = Param(str, "none", "per region, rescale each fused input over the disparities: "
                   "'none' or 'minmax' (worst -> 0, best -> 1)", choices=("none", "minmax"))
@@ -34,7 +34,7 @@ def _axpy(out, a, w, first):
 def weighted_mean(arrays, weights) -> np.ndarray:
     """sum_i w_i a_i as float32 (the weights as given), NaN wherever any a_i is NaN. An a_i
     that is a view of rows of a volume (a strip's) is read plane by plane, not copied."""
-    out = np.empty(arrays[0].shape, np.float32)
+    out = empty_volume(arrays[0].shape, np.float32)
     flat = out.reshape(-1)
     for k, (a, w) in enumerate(zip(arrays, weights)):
         a = np.asarray(a, np.float32)

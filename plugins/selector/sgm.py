@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from fusionstereo import Param, ParameterError, Selector
+from fusionstereo import Param, ParameterError, Selector, empty_volume
 
 from .wta import best_of
 
@@ -203,7 +203,7 @@ def shear_to_right(C, ds, scale):
 def path_sums(C: np.ndarray, P1, P2, paths: int, S: np.ndarray | None = None) -> np.ndarray:
     """The sum over the paths of SGM path costs (H x W x D uint16) of costs C (uint8), into
     ``S`` when given."""
-    S = np.empty(C.shape, np.uint16) if S is None else S
+    S = empty_volume(C.shape, np.uint16) if S is None else S
     horizontal_paths(C, S, P1, P2)
     dirs = np.array([-1, 0, 1] if paths == 8 else [0], np.int64)
     vertical_paths(C, S, P1, P2, True, dirs)
@@ -299,7 +299,7 @@ class SGM(Selector):
         8-bit costs of the whole pair are held, never its float volume."""
         ds = np.asarray(disparities, np.int64)
         H, W = shape
-        C = np.empty((H, W, ds.size), np.uint8)
+        C = empty_volume((H, W, ds.size), np.uint8)
         defined = np.empty((H, W), np.bool_)
         for y0, y1, inputs in strips:
             v = np.ascontiguousarray(self._input(inputs), np.float32)

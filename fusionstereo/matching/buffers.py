@@ -1,0 +1,120 @@
+"""Scratch volumes that a match hands back when it is done, for the next match to reuse.
+
+A match allocates a few volumes of a pair's size (each cost's scores, the fused input, the
+8-bit costs and path sums of SGM): 95 MB apiece at 741 x 500 with 64 disparities. The C
+library maps every allocation this large afresh and the kernel zeroes its pages again on
+first touch, which costs 0.15 to 0.25 ms per megabyte here: some 60 ms a match, more than
+some whole stages. ``empty`` serves such a request from an idle volume of the same size
+when there is one, as OpenCV's StereoSGBM keeps its buffer between calls.
+
+A volume is idle when nothing but this module refers to it (its reference count), so an
+array a caller still holds, or a view of it, is never handed out twice. At most
+``IDLE_BYTES`` of idle volumes are kept (the oldest go first); smaller requests than
+``MIN_BYTES`` go to ``np.empty`` (the C library recycles those itself), and so do larger
+ones than ``IDLE_BYTES``. ``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import threading
+
+import numpy as np
+
+MIN_BYTES = 32 << 20
+IDLE_BYTES = 1 << 30
+_lock = threading.Lock()
+_pool: list[np.ndarray] = []         # uint8 blocks, least recently handed out first
+_ENABLED = os.environ.get("FUSIONSTEREO_REUSE_BUFFERS", "1") != "0"
+
+
+def _count(block: np.ndarray) -> int:
+    return sys.getrefcount(block)
+
+
+def _probe(block: np.ndarray) -> int:
+    return _count(block)             # as deep in calls as _idle's count
+
+
+def _baseline() -> int:
+    # the count of a block nobody uses, seen the way _idle sees one: held by a list and
+    # by the caller's name (the interpreter's own references vary between versions)
+    pool = [np.empty(1, np.uint8)]
+    block = pool[0]
+    return _probe(block)
+
+
+_BASELINE = _baseline()
+
+
+def _idle(block: np.ndarray) -> bool:
+    return _count(block) <= _BASELINE
+
+
+def empty_volume(shape, dtype=np.float32) -> np.ndarray:
+    """An uninitialised C-contiguous array, as ``np.empty(shape, dtype)``, reusing an idle
+    volume of the same byte size where there is one.
+
+    Parameters
+    ----------
+    shape : tuple of int
+    dtype : numpy dtype
+
+    Returns
+    -------
+    ndarray of ``shape`` and ``dtype``; its values are whatever the last user left.
+    """
+    dtype = np.dtype(dtype)
+    shape = (int(shape),) if np.isscalar(shape) else tuple(int(s) for s in shape)
+    nbytes = math.prod(shape) * dtype.itemsize
+    if not _ENABLED or nbytes < MIN_BYTES or nbytes > IDLE_BYTES:
+        return np.empty(shape, dtype)
+    with _lock:
+        found = None
+        for i in range(len(_pool)):
+            block = _pool[i]
+            if block.nbytes == nbytes and _idle(block):
+                found = _pool.pop(i)
+                break
+            del block
+        if found is None:
+            _evict(IDLE_BYTES - nbytes)
+            found = np.empty(nbytes, np.uint8)
+        _pool.append(found)
+        return found.view(dtype).reshape(shape)
+
+
+def _evict(keep: int) -> None:
+    """Drop the oldest idle blocks until the idle ones hold at most ``keep`` bytes."""
+    idle = 0
+    for i in range(len(_pool) - 1, -1, -1):
+        block = _pool[i]
+        if _idle(block):
+            idle += block.nbytes
+            if idle > keep:
+                del block
+                _pool.pop(i)
+                continue
+        del block
+
+
+def release() -> int:
+    """Forget every idle volume (arrays still in use stay with their users); returns the
+    bytes let go."""
+    with _lock:
+        before = sum(b.nbytes for b in _pool)
+        _evict(0)
+        return before - sum(b.nbytes for b in _pool)
+
+
+def held() -> tuple[int, int]:
+    """(bytes in use, bytes idle) of the volumes this module has handed out."""
+    with _lock:
+        idle = []
+        for i in range(len(_pool)):
+            block = _pool[i]
+            idle.append(_idle(block))
+            del block
+        return (sum(b.nbytes for b, i in zip(_pool, idle) if not i),
+                sum(b.nbytes for b, i in zip(_pool, idle) if i))
