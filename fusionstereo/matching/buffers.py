@@ -3,15 +3,19 @@
 A match allocates a few volumes of a pair's size (each cost's scores, the fused input, the
 8-bit costs and path sums of SGM): 95 MB apiece at 741 x 500 with 64 disparities. The C
 library maps every allocation this large afresh and the kernel zeroes its pages again on
-first touch, which costs 0.15 to 0.25 ms per megabyte here: some 60 ms a match, more than
-some whole stages. ``empty`` serves such a request from an idle volume of the same size
+first touch, which costs 0.15 to 0.25 ms per megabyte here (tens of ms when the kernel
+compacts memory for huge pages first): some 60 ms a match at that size, more than some
+whole stages, and at 6 megapixels the larger part of the time. ``empty_volume`` serves a request from an idle volume of the same size
 when there is one, as OpenCV's StereoSGBM keeps its buffer between calls.
 
 A volume is idle when nothing but this module refers to it (its reference count), so an
-array a caller still holds, or a view of it, is never handed out twice. At most
-``IDLE_BYTES`` of idle volumes are kept (the oldest go first); smaller requests than
-``MIN_BYTES`` go to ``np.empty`` (the C library recycles those itself), and so do larger
-ones than ``IDLE_BYTES``. ``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off.
+array a caller still holds, or a view of it, is never handed out twice. A request that no
+idle volume fits lets every idle one go before it allocates: the sizes of a match repeat
+from one match (or strip) to the next, and when they change the volumes of the old sizes
+are of no more use, so what is kept never exceeds what the last match held at once.
+Requests smaller than ``MIN_BYTES`` go to ``np.empty`` (the C library recycles those
+itself), and so do ones larger than ``MAX_BYTES``. ``release()`` lets the idle volumes go;
+``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off.
 """
 from __future__ import annotations
 
@@ -23,9 +27,10 @@ import threading
 import numpy as np
 
 MIN_BYTES = 32 << 20
-IDLE_BYTES = 1 << 30
+MAX_BYTES = 4 << 30
 _lock = threading.Lock()
 _pool: list[np.ndarray] = []         # uint8 blocks, least recently handed out first
+_counts = {"allocated": 0, "reused": 0}
 _ENABLED = os.environ.get("FUSIONSTEREO_REUSE_BUFFERS", "1") != "0"
 
 
@@ -68,7 +73,7 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
     dtype = np.dtype(dtype)
     shape = (int(shape),) if np.isscalar(shape) else tuple(int(s) for s in shape)
     nbytes = math.prod(shape) * dtype.itemsize
-    if not _ENABLED or nbytes < MIN_BYTES or nbytes > IDLE_BYTES:
+    if not _ENABLED or nbytes < MIN_BYTES or nbytes > MAX_BYTES:
         return np.empty(shape, dtype)
     with _lock:
         found = None
@@ -76,36 +81,36 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
             block = _pool[i]
             if block.nbytes == nbytes and _idle(block):
                 found = _pool.pop(i)
+                _counts["reused"] += 1
                 break
             del block
         if found is None:
-            _evict(IDLE_BYTES - nbytes)
+            _evict()
             found = np.empty(nbytes, np.uint8)
+            _counts["allocated"] += 1
         _pool.append(found)
         return found.view(dtype).reshape(shape)
 
 
-def _evict(keep: int) -> None:
-    """Drop the oldest idle blocks until the idle ones hold at most ``keep`` bytes."""
-    idle = 0
+def _evict() -> int:
+    """Drop every idle block; returns the bytes let go."""
+    freed = 0
     for i in range(len(_pool) - 1, -1, -1):
         block = _pool[i]
         if _idle(block):
-            idle += block.nbytes
-            if idle > keep:
-                del block
-                _pool.pop(i)
-                continue
+            freed += block.nbytes
+            del block
+            _pool.pop(i)
+            continue
         del block
+    return freed
 
 
 def release() -> int:
-    """Forget every idle volume (arrays still in use stay with their users); returns the
+    """Let every idle volume go (arrays still in use stay with their users); returns the
     bytes let go."""
     with _lock:
-        before = sum(b.nbytes for b in _pool)
-        _evict(0)
-        return before - sum(b.nbytes for b in _pool)
+        return _evict()
 
 
 def held() -> tuple[int, int]:
@@ -118,3 +123,10 @@ def held() -> tuple[int, int]:
             del block
         return (sum(b.nbytes for b, i in zip(_pool, idle) if not i),
                 sum(b.nbytes for b, i in zip(_pool, idle) if i))
+
+
+def counts() -> dict:
+    """How many requests this module served with a new block (``allocated``) and with an
+    idle one (``reused``) since the process started."""
+    with _lock:
+        return dict(_counts)

@@ -187,6 +187,9 @@ class Pipeline:
             timings["score"] = timings.get("score", 0.0) + t1 - t0
             timings["fuse"] = timings.get("fuse", 0.0) + t2 - t1
             yield y0, y1, fused
+            # the strip's volumes are done with: let go of them before the next strip asks
+            # for its own, which then reuse them (empty_volume) instead of adding a set
+            del scores, cut, fused
 
     def run(self, pair: StereoPair, refine: bool = True) -> DisparityMap:
         pair.validate()

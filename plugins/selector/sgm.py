@@ -304,6 +304,7 @@ class SGM(Selector):
         for y0, y1, inputs in strips:
             v = np.ascontiguousarray(self._input(inputs), np.float32)
             defined[y0:y1] = quantise_costs(v, COST_SCALE, C[y0:y1])
+            del inputs, v           # before the next strip's volumes are made
         S = path_sums(C, *penalties(self.p1, self.p2), self.paths)
         left, right, around = winners(S, ds, defined, self.uniqueness / 100.0,
                                       self.right == "diagonal")
