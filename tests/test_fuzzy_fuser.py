@@ -116,11 +116,17 @@ def test_left_right_agreement_of_one_cost():
                           confidence.curve_confidence("lr", v)[:, 4:W - 4])
 
 
-def test_the_fuzzy_fuser_in_the_default_pipeline_matches_in_strips_as_whole(registry):
+@pytest.mark.parametrize("rulebase, inputs", [
+    ("fusion-texture", ["census", "zncc", "texture"]),       # the grid table, a confidence
+    ("fusion-rated", ["census", "zncc"]),                    # one score per rule
+    ("fusion-confidence", ["census", "zncc", "texture"])])   # affine in the scores
+def test_the_fuzzy_fuser_in_the_default_pipeline_matches_in_strips_as_whole(registry, rulebase,
+                                                                            inputs):
+    # a strip's scores are views of rows, rated plane by plane: the same numbers
     pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
                                                     "seeds": [5]}).load("seed-5")
     cfg = registry.get("matcher", "fusion").default_pipeline()
-    cfg["fuser"] = {"plugin": "fuzzy", "inputs": ["census", "zncc", "texture"]}
+    cfg["fuser"] = {"plugin": "fuzzy", "rulebase": rulebase, "inputs": inputs}
     whole = Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
     tiled = Pipeline(cfg, cache=StageCache(enabled=False), rows=17).run(pair)
     assert tiled.extras["strip_rows"] == 17

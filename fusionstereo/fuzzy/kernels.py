@@ -496,9 +496,15 @@ def separable2_volume(lo, hi, knots, num, inv_den, a, b, out):
     b0, b1, b2, b3 = knots[1, 0], knots[1, 1], knots[1, 2], knots[1, 3]
     g0, g1, g2, g3 = num[0, 2] * inv_den, num[0, 3] * inv_den, num[0, 4] * inv_den, num[0, 5] * inv_den
     e0, e1, e2, e3 = num[1, 2] * inv_den, num[1, 3] * inv_den, num[1, 4] * inv_den, num[1, 5] * inv_den
-    for d in prange(D):
-        ra, rb, ro = a[d], b[d], out[d]
-        for k in range(N):
+    # disparities, or pieces of a plane when there are few of them (a strip is rated plane
+    # by plane), are the parallel tasks
+    pieces = 1 if D >= 8 else 16
+    for t in prange(D * pieces):
+        d = np.int64(t) // pieces
+        k0 = (np.int64(t) % pieces) * N // pieces
+        k1 = (np.int64(t) % pieces + 1) * N // pieces
+        ra, rb, ro = a[d, k0:k1], b[d, k0:k1], out[d, k0:k1]
+        for k in range(ro.size):
             x0, y0 = ra[k], rb[k]
             x = min(max(x0, l0), h0)
             y = min(max(y0, l1), h1)

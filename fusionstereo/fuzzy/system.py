@@ -1,6 +1,7 @@
 """Fuzzy inference systems (Mamdani and Sugeno) and their two evaluation paths."""
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -122,6 +123,14 @@ class CompiledPath:
     max_error: float
     seconds: float
     nodes: tuple[int, ...]
+
+
+def _planes_only(a: np.ndarray, region: tuple) -> bool:
+    """Whether a (D x region) array's disparity planes are each contiguous while the whole
+    is not (a strip's rows of a volume)."""
+    if a.shape[0] == 1 or a.shape[1:] != region or a.flags.c_contiguous:
+        return False
+    return a[0].flags.c_contiguous
 
 
 class FuzzySystem:
@@ -479,22 +488,37 @@ class FuzzySystem:
         arrays = [np.asarray(x, np.float32) for x in inputs]
         D = max(a.shape[0] for a in arrays)
         region = np.broadcast_shapes(*[a.shape[1:] for a in arrays])
+        per_region = tuple(a.shape[0] == 1 and D > 1 for a in arrays)
+        N = math.prod(region)
+        out = empty_volume((D, N), np.float32)
+        if D > 1 and any(_planes_only(a, region) for a in arrays):
+            # a strip's rows of score volumes: each disparity's plane is one contiguous
+            # block but the volume is not, and a copy of it would be as large as the volume
+            for d in range(D):
+                flat = [a[0 if r else d].reshape(1, N) if a.shape[1:] == region
+                        else np.ascontiguousarray(np.broadcast_to(a[0 if r else d], region)).reshape(1, N)
+                        for a, r in zip(arrays, per_region)]
+                self._rate_flat(flat, per_region, out[d:d + 1], tolerance, exact_limit // D)
+            return out.reshape((D,) + region)
         flat = [np.ascontiguousarray(np.broadcast_to(a, (a.shape[0],) + region)).reshape(a.shape[0], -1)
                 for a in arrays]
-        out = empty_volume((D, flat[0].shape[1]), np.float32)
-        per_region = tuple(a.shape[0] == 1 and D > 1 for a in arrays)
+        self._rate_flat(flat, per_region, out, tolerance, exact_limit)
+        return out.reshape((D,) + region)
+
+    def _rate_flat(self, flat, per_region, out, tolerance, exact_limit):
+        """rate's work on flat inputs (each D x N or 1 x N, C-contiguous rows) into out (D x N)."""
         if self.affine_inputs(per_region):
             self._affine_rate(flat, per_region, out, tolerance)
-            return out.reshape((D,) + region)
+            return
         separable = self.separable_inputs(per_region)
         if separable is not None:
             self._separable_kernel(separable, [f for f, r in zip(flat, per_region) if not r], out)
-            return out.reshape((D,) + region)
+            return
         grid = self.grid(per_region, tolerance)
         if grid is not None:
             grid.rate(flat, out)
-            return out.reshape((D,) + region)
-        table = self.table(tolerance) if len(arrays) in (2, 3) and len(arrays) == len(self.inputs) else None
+            return
+        table = self.table(tolerance) if len(flat) in (2, 3) and len(flat) == len(self.inputs) else None
         if table is None:
             if out.size > exact_limit:
                 comp = self._compiled
@@ -507,12 +531,11 @@ class FuzzySystem:
             full = [np.broadcast_to(f, out.shape) for f in flat]
             y = self.evaluate_exact(*full)
             out[:] = y[0] if isinstance(y, tuple) else y
-        elif len(arrays) == 2:
+        elif len(flat) == 2:
             kernels.lut2_volume(table.outputs[0], table.lo[0], table.step[0], table.lo[1],
                                 table.step[1], flat[0], flat[1], out)
         else:
             kernels.lut3_volume(table.outputs[0], table.lo, table.step, *flat, out)
-        return out.reshape((D,) + region)
 
     def affine_inputs(self, per_region: tuple[bool, ...]) -> bool:
         """Whether the first output is affine in the inputs not marked ``per_region`` once
