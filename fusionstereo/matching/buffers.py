@@ -3,9 +3,9 @@
 A match allocates a few volumes of a pair's size (each cost's scores, the fused input, the
 8-bit costs and path sums of SGM): 95 MB apiece at 741 x 500 with 64 disparities. The C
 library maps every allocation this large afresh and the kernel zeroes its pages again on
-first touch, which costs 0.15 to 0.25 ms per megabyte here (tens of ms when the kernel
-compacts memory for huge pages first): some 60 ms a match at that size, more than some
-whole stages, and at 6 megapixels the larger part of the time. ``empty_volume`` serves a request from an idle volume of the same size
+first touch, which costs 0.15 to 0.5 ms per megabyte here, and far more when the kernel
+first compacts memory for the huge pages numpy asks for: some 60 ms a match at that size,
+more than some whole stages, and seconds at 6 megapixels. ``empty_volume`` serves a request from an idle volume of the same size
 when there is one, as OpenCV's StereoSGBM keeps its buffer between calls.
 
 A volume is idle when nothing but this module refers to it (its reference count), so an
@@ -20,6 +20,7 @@ itself), and so do ones larger than ``MAX_BYTES``. ``release()`` lets the idle v
 from __future__ import annotations
 
 import math
+import mmap
 import os
 import sys
 import threading
@@ -86,7 +87,10 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
             del block
         if found is None:
             _evict()
-            found = np.empty(nbytes, np.uint8)
+            # an anonymous mapping of its own, not np.empty: numpy asks the kernel for huge
+            # pages for large arrays, and where free ones are scarce the kernel compacts
+            # memory on first touch (8 s for 660 MB here, against 0.35 s in plain pages)
+            found = np.frombuffer(mmap.mmap(-1, nbytes), np.uint8)
             _counts["allocated"] += 1
         _pool.append(found)
         return found.view(dtype).reshape(shape)

@@ -11,18 +11,22 @@ from numba import njit, prange
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _assign(L, A, B, centers, step, wsp, labels, dist, bands):
-    """Each pixel to the nearest centre among those whose 2S x 2S window holds it. Bands of
-    rows run in parallel; within a band the centres are visited in order, so the result is
-    the sequential one (ties go to the lower centre). L, A, B: the colour planes (H x W),
-    apart so that a window's row is three contiguous runs and the loop vectorises."""
+def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
+    """Each pixel to the nearest centre among those whose 2S x 2S window holds it, ties to
+    the lower centre (the sequential loop's answer, whatever the order of the visits).
+    Bands of rows run in parallel; within a band the centres are visited in ``order``,
+    column by column of the seed grid, so that the pixels in use at a time are a few
+    windows' and not a band's whole width (which leaves the cache at a few megapixels).
+    L, A, B: the colour planes (H x W), apart so that a window's row is three contiguous
+    runs and the loop vectorises."""
     H, W = L.shape
     K = centers.shape[0]
     for b in prange(bands):
         r0, r1 = b * H // bands, (b + 1) * H // bands
         for y in range(r0, r1):
             dist[y, :] = np.inf
-        for k in range(K):
+        for j in range(K):
+            k = order[j]
             cy, cx = centers[k, 3], centers[k, 4]
             y0, y1 = max(r0, int(cy - step)), min(r1, int(cy + step) + 1)
             if y0 >= y1:
@@ -40,13 +44,13 @@ def _assign(L, A, B, centers, step, wsp, labels, dist, bands):
                     dx = (x0 + i) - cx
                     dd = dl * dl + da * da + db * db + wsp * (dx * dx + dy * dy)
                     # selects, not a branch: the stores become masked vector stores
-                    better = dd < drow[i]
+                    better = (dd < drow[i]) | ((dd == drow[i]) & (k < lrow[i]))
                     drow[i] = dd if better else drow[i]
                     lrow[i] = k if better else lrow[i]
 
 
 @njit(cache=True, nogil=True)
-def _slic_iterate(lab, centers, step, compactness, iters, bands):
+def _slic_iterate(lab, centers, order, step, compactness, iters, bands):
     H, W, _ = lab.shape
     L = np.ascontiguousarray(lab[..., 0])
     A = np.ascontiguousarray(lab[..., 1])
@@ -57,19 +61,31 @@ def _slic_iterate(lab, centers, step, compactness, iters, bands):
     wsp = (compactness / step) ** 2
     sums = np.zeros((K, 6), np.float64)
     for _ in range(iters):
-        _assign(L, A, B, centers, step, wsp, labels, dist, bands)
-        # sequential: the order of the sums is the one every run uses
+        _assign(L, A, B, centers, order, step, wsp, labels, dist, bands)
+        # sequential: the order of the colour sums is the one every run uses. A row's run
+        # of one label adds its colours in that order but in registers (a chain through
+        # memory otherwise), and its coordinates and count at once (integers: exact)
         sums[:] = 0.0
         for y in range(H):
-            for x in range(W):
-                k = labels[y, x]
+            lrow, crow0, crow1, crow2 = labels[y], L[y], A[y], B[y]
+            x = 0
+            while x < W:
+                k = lrow[x]
+                end = x + 1
+                while end < W and lrow[end] == k:
+                    end += 1
                 if k >= 0:
-                    sums[k, 0] += lab[y, x, 0]
-                    sums[k, 1] += lab[y, x, 1]
-                    sums[k, 2] += lab[y, x, 2]
-                    sums[k, 3] += y
-                    sums[k, 4] += x
-                    sums[k, 5] += 1.0
+                    s0, s1, s2 = sums[k, 0], sums[k, 1], sums[k, 2]
+                    for i in range(x, end):
+                        s0 += crow0[i]
+                        s1 += crow1[i]
+                        s2 += crow2[i]
+                    sums[k, 0], sums[k, 1], sums[k, 2] = s0, s1, s2
+                    n = end - x
+                    sums[k, 3] += y * n
+                    sums[k, 4] += (x + end - 1) * n // 2
+                    sums[k, 5] += n
+                x = end
         for k in range(K):
             if sums[k, 5] > 0:
                 for j in range(5):
@@ -148,6 +164,9 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
     # bands about a grid step high: a band's rows of the image stay in cache while its
     # centres are visited
     bands = max(1, min(H, max(4 * numba.get_num_threads(), int(H / step))))
-    labels = _slic_iterate(lab, np.ascontiguousarray(centers), step, compactness, iters, bands)
+    # the seeds' grid column by column (seed k is row k // len(xs), column k % len(xs))
+    order = np.arange(len(ys) * len(xs)).reshape(len(ys), len(xs)).T.ravel().copy()
+    labels = _slic_iterate(lab, np.ascontiguousarray(centers), order, step, compactness, iters,
+                           bands)
     min_size = max(1, int(H * W / max(1, len(centers)) / 4))
     return _enforce_connectivity(labels, min_size)
