@@ -127,6 +127,24 @@ def _median_at(y, x, bins, colour, radius, stride, wcolour, wspace, dmin, hist, 
     ylo = y - radius + ((max(0, y - radius) - (y - radius) + stride - 1) // stride) * stride
     xlo = x - radius + ((max(0, x - radius) - (x - radius) + stride - 1) // stride) * stride
     yhi, xhi = min(H, y + radius + 1), min(W, x + radius + 1)
+    own = bins[y, x]
+    if own >= 0 and radius % stride == 0:
+        # the pixel votes for itself with weight 1 x its space weight, so the total is
+        # positive; where every vote is for the same bin the median is that bin whatever
+        # the weights, which a look at the bins alone tells (most windows, after a fit)
+        uniform = True
+        for yy in range(ylo, yhi, stride):
+            brow = bins[yy]
+            for xx in range(xlo, xhi, stride):
+                b = brow[xx]
+                if b >= 0 and b != own:
+                    uniform = False
+                    break
+            if not uniform:
+                break
+        if uniform:
+            out[y, x] = own + dmin
+            return
     # the bins voted for span [lo, hi]: only they are summed and cleared, so the cost
     # does not grow with the disparity range
     lo, hi = hist.size, -1
