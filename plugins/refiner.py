@@ -10,20 +10,33 @@ from scipy import ndimage
 from fusionstereo import Param, ParameterError, Refiner, hookimpl
 
 
+@njit(cache=True, nogil=True, parallel=True)
+def _lr_consistent(dl, dr, threshold, out):
+    H, W = dl.shape
+    t = np.float32(threshold)
+    for y in prange(H):
+        for x in range(W):
+            v = dl[y, x]
+            ok = False
+            if not np.isnan(v):
+                xr = np.rint(np.float64(x) - np.float64(v))
+                if 0 <= xr < W:
+                    back = dr[y, np.int64(xr)]
+                    ok = (not np.isnan(back)) and abs(back - v) <= t
+            out[y, x] = ok
+
+
 def lr_consistent(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
     """Mask of left pixels whose disparity the right map confirms within ``threshold``.
 
-    Left x with disparity d lands on right x - d (rounded); a pixel landing outside the right
-    image, or on an unknown right disparity, is not confirmed.
+    Left x with disparity d lands on right x - d (rounded half to even); a pixel landing
+    outside the right image, or on an unknown right disparity, is not confirmed.
+    dl, dr: H x W float32, NaN unknown; returns H x W bool.
     """
-    H, W = dl.shape
-    xs = np.arange(W)[None, :] - np.nan_to_num(dl, nan=0.0)
-    xr = np.rint(xs).astype(np.int64)
-    inside = np.isfinite(dl) & (xr >= 0) & (xr < W)
-    xr = np.clip(xr, 0, W - 1)
-    back = dr[np.arange(H)[:, None], xr]
-    with np.errstate(invalid="ignore"):
-        return inside & np.isfinite(back) & (np.abs(back - dl) <= threshold)
+    out = np.empty(dl.shape, np.bool_)
+    _lr_consistent(np.ascontiguousarray(dl, np.float32), np.ascontiguousarray(dr, np.float32),
+                   float(threshold), out)
+    return out
 
 
 class LRCheck(Refiner):

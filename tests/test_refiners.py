@@ -1,5 +1,7 @@
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fusionstereo import RefineContext
 from fusionstereo.matching.types import Segmentation, StereoPair
@@ -136,3 +138,26 @@ def test_plane_fit_planes_do_not_depend_on_the_threads(registry):
         set_threads(before)
     assert np.array_equal(out[0], out[1])
     assert np.median(np.abs(out[0] - truth)) < 0.2
+
+
+@given(st.integers(0, 2 ** 32 - 1), st.sampled_from([0.0, 0.3, 0.5, 1.0, 2.0]))
+@settings(max_examples=40, deadline=None)
+def test_lr_check_is_the_rule_it_states(seed, threshold):
+    # left x with d lands on right rint(x - d); confirmed where the right map is known there
+    # and within the threshold; half-pixel disparities, negative ones, NaN on both sides
+    from fusionstereo_plugins.refiner import lr_consistent
+
+    rng = np.random.default_rng(seed)
+    H, W = 9, 31
+    dl = (rng.integers(-4, 40, (H, W)) + rng.choice([0, 0.5, 0.25, -0.5], (H, W))).astype(np.float32)
+    dr = (dl + rng.choice([0, 0.5, 1, 1.5, 3], (H, W))).astype(np.float32)
+    dl[rng.random((H, W)) < 0.1] = np.nan
+    dr[rng.random((H, W)) < 0.1] = np.nan
+    want = np.zeros((H, W), bool)
+    for y in range(H):
+        for x in range(W):
+            if np.isfinite(dl[y, x]):
+                xr = int(np.rint(x - np.float64(dl[y, x])))
+                if 0 <= xr < W and np.isfinite(dr[y, xr]):
+                    want[y, x] = abs(dr[y, xr] - dl[y, x]) <= np.float32(threshold)
+    assert np.array_equal(lr_consistent(dl, dr, threshold), want)
