@@ -54,6 +54,9 @@ def test_a_match_hands_its_volumes_back(registry):
     first = Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
     in_use, idle = buffers.held()
     assert in_use == 0 and idle > 0            # census, zncc, the fused input, SGM's sums
+    for block in buffers._pool:                # numbers no stage would leave there
+        block[:] = 201
+    del block
     again = Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
     assert buffers.held() == (0, idle)          # nothing new allocated
     assert np.array_equal(first.values, again.values, equal_nan=True)
@@ -79,4 +82,30 @@ def test_in_strips_the_volumes_of_one_strip_serve_the_next(registry, monkeypatch
     # last strips (one margin) make their own, as SGM makes its 8-bit costs and its sums
     assert after["allocated"] - before["allocated"] == 1 + 3 + 3 + 3 + 1
     assert after["reused"] - before["reused"] == 3 * 3
+    buffers.release()
+
+
+def test_every_cost_writes_its_whole_volume(registry, monkeypatch):
+    # a reused volume holds the last user's numbers: a score that left any entry unwritten
+    # would show them. Every idle block is filled with a value no score takes before scoring.
+    from fusionstereo import Support
+
+    monkeypatch.setattr(buffers, "MIN_BYTES", 1 << 10)
+    pair = registry.create("dataset", "synthetic", {"width": 64, "height": 48, "max_disparity": 6,
+                                                    "seeds": [3]}).load("seed-3")
+    seg = registry.create("segmenter", "slic", {"n_segments": 40}).segment(pair.left)
+    names = sorted(registry.names("cost"))
+    assert {"census", "zncc", "nmi", "bt"} <= set(names)
+    reused = buffers.counts()["reused"]
+    for name in names:
+        cost = registry.create("cost", name)
+        for sup in (Support("pixels", radius=1, segmentation=seg), Support("segments", segmentation=seg)):
+            buffers.release()
+            first = cost.score(pair.left, pair.right, (-2, 7), sup).values.copy()
+            for block in buffers._pool:
+                block[:] = 77
+            del block                    # else it holds the last block, which is then in use
+            again = cost.score(pair.left, pair.right, (-2, 7), sup).values
+            assert np.array_equal(first, again, equal_nan=True), f"{name} {sup.mode}"
+    assert buffers.counts()["reused"] - reused >= 2 * len(names)
     buffers.release()
