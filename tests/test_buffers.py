@@ -1,5 +1,8 @@
 """Scratch volumes: reused only when nobody holds them (or a view of them)."""
+import os
+
 import numpy as np
+import pytest
 
 from fusionstereo import empty_volume
 from fusionstereo.matching import buffers
@@ -108,4 +111,24 @@ def test_every_cost_writes_its_whole_volume(registry, monkeypatch):
             again = cost.score(pair.left, pair.right, (-2, 7), sup).values
             assert np.array_equal(first, again, equal_nan=True), f"{name} {sup.mode}"
     assert buffers.counts()["reused"] - reused >= 2 * len(names)
+    buffers.release()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork: the process executor's start")
+def test_a_forked_worker_writes_into_its_own_copy():
+    # a worker forked from a process with idle volumes reuses them: its writes must not
+    # reach the parent's (a shared mapping would carry them over)
+    buffers.release()
+    a = empty_volume((buffers.MIN_BYTES,), np.uint8)
+    a[:] = 1
+    del a
+    pid = os.fork()
+    if pid == 0:                         # the worker
+        b = empty_volume((buffers.MIN_BYTES,), np.uint8)
+        b[:] = 9
+        os._exit(0)
+    os.waitpid(pid, 0)
+    c = empty_volume((buffers.MIN_BYTES,), np.uint8)
+    assert buffers.counts()["reused"] >= 1 and not (c == 9).any()
+    del c
     buffers.release()

@@ -58,6 +58,14 @@ def _idle(block: np.ndarray) -> bool:
     return _count(block) <= _BASELINE
 
 
+def _anonymous(nbytes: int) -> mmap.mmap:
+    """A private anonymous mapping: mmap's default is a shared one, which a forked worker
+    would write into together with its parent."""
+    if hasattr(mmap, "MAP_PRIVATE"):
+        return mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    return mmap.mmap(-1, nbytes)        # Windows: a mapping of the page file, not inherited
+
+
 def empty_volume(shape, dtype=np.float32) -> np.ndarray:
     """An uninitialised C-contiguous array, as ``np.empty(shape, dtype)``, reusing an idle
     volume of the same byte size where there is one.
@@ -90,7 +98,7 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
             # an anonymous mapping of its own, not np.empty: numpy asks the kernel for huge
             # pages for large arrays, and where free ones are scarce the kernel compacts
             # memory on first touch (8 s for 660 MB here, against 0.35 s in plain pages)
-            found = np.frombuffer(mmap.mmap(-1, nbytes), np.uint8)
+            found = np.frombuffer(_anonymous(nbytes), np.uint8)
             _counts["allocated"] += 1
         _pool.append(found)
         return found.view(dtype).reshape(shape)
