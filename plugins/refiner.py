@@ -8,6 +8,7 @@ from numba import njit, prange
 from scipy import ndimage
 
 from fusionstereo import Param, ParameterError, Refiner, hookimpl
+from fusionstereo.matching.support import by_label
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -287,25 +288,6 @@ def lcg_jump(n):
         ma = ma * ma
         n >>= 1
     return A, C
-
-
-@njit(cache=True, nogil=True)
-def by_label(labels, n):
-    """Flat pixel indices grouped by label, raster order within a label (a counting sort:
-    a stable argsort of the labels), and where each label's run starts (n + 1 entries)."""
-    flat = labels.ravel()
-    starts = np.zeros(n + 1, np.int64)
-    for p in range(flat.size):
-        starts[flat[p] + 1] += 1
-    for s in range(n):
-        starts[s + 1] += starts[s]
-    pos = starts[:-1].copy()
-    order = np.empty(flat.size, np.int64)
-    for p in range(flat.size):
-        lab = flat[p]
-        order[pos[lab]] = p
-        pos[lab] += 1
-    return order, starts
 
 
 @njit(cache=True, nogil=True, parallel=True)

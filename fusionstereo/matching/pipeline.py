@@ -114,23 +114,22 @@ class Pipeline:
     def segment(self, image: np.ndarray):
         if self.segmenter is None:
             return None
-        if not self.cache.enabled:       # no key to hash the image for (3 ms at 741 x 500)
+        def compute():
             return self.segmenter.segment(image)
+        if not self.cache.enabled:       # no key to hash the image for (3 ms at 741 x 500)
+            return compute()
         key = make_key(self.segmenter.cache_token(), array_key(image))
-        seg = self.cache.get_or_compute("segment", key, lambda: self.segmenter.segment(image))
+        seg = self.cache.get_or_compute("segment", key, compute)
         seg.key = key
         return seg
 
     def score(self, pair: StereoPair, support: Support) -> dict:
         out = {}
         for label, cost in self.costs.items():
-            if not self.cache.enabled:
-                out[label] = cost.score(pair.left, pair.right, pair.disparities, support)
-                continue
-            key = make_key(cost.cache_token(), pair.key, support.token())
-            out[label] = self.cache.get_or_compute(
-                "score", key,
-                lambda c=cost: c.score(pair.left, pair.right, pair.disparities, support))
+            def compute(c=cost):
+                return c.score(pair.left, pair.right, pair.disparities, support)
+            out[label] = (compute() if not self.cache.enabled else self.cache.get_or_compute(
+                "score", make_key(cost.cache_token(), pair.key, support.token()), compute))
         return out
 
     def fuse(self, scores: dict, context=None) -> dict:

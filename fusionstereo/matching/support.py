@@ -48,6 +48,25 @@ def valid_columns(width: int, d: int) -> tuple[int, int]:
 
 
 @njit(cache=True, nogil=True)
+def by_label(labels, n):
+    """Flat pixel indices grouped by label, raster order within a label (a counting sort:
+    a stable argsort of the labels), and where each label's run starts (n + 1 entries)."""
+    flat = labels.ravel()
+    starts = np.zeros(n + 1, np.int64)
+    for p in range(flat.size):
+        starts[flat[p] + 1] += 1
+    for s in range(n):
+        starts[s + 1] += starts[s]
+    pos = starts[:-1].copy()
+    order = np.empty(flat.size, np.int64)
+    for p in range(flat.size):
+        lab = flat[p]
+        order[pos[lab]] = p
+        pos[lab] += 1
+    return order, starts
+
+
+@njit(cache=True, nogil=True)
 def segment_sums(terms, labels, n, x0, x1):
     """Sum terms (K x H x W) over each of n segments, columns [x0, x1) only -> (K+1) x n.
 

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from fusionstereo import Param, TermCost, grey
+from fusionstereo.matching.support import by_label
 
 from . import kernels
 
@@ -128,9 +129,7 @@ class NMI(TermCost):
         shape = left.shape[:2]
         regions, nr = self.regions(support, shape)
         logtab = np.log(np.maximum(np.arange(shape[0] * shape[1] + 1, dtype=np.float64), 1.0))
-        labels = regions.ravel()
-        order = np.argsort(labels, kind="stable").astype(np.int64)
-        starts = np.searchsorted(labels[order], np.arange(nr + 1)).astype(np.int64)
+        order, starts = by_label(regions, nr)
         oy, ox = (order // shape[1]).astype(np.int32), (order % shape[1]).astype(np.int32)
         fl = self.features(left)
         return kernels.score(kernels.nmi_scores, fl, self.features(right), disparities, support,
