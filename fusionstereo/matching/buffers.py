@@ -5,8 +5,9 @@ A match allocates a few volumes of a pair's size (each cost's scores, the fused 
 library maps every allocation this large afresh and the kernel zeroes its pages again on
 first touch, which costs 0.15 to 0.5 ms per megabyte here, and far more when the kernel
 first compacts memory for the huge pages numpy asks for: some 60 ms a match at that size,
-more than some whole stages, and seconds at 6 megapixels. ``empty_volume`` serves a request from an idle volume of the same size
-when there is one, as OpenCV's StereoSGBM keeps its buffer between calls.
+more than some whole stages, and seconds at 6 megapixels. ``empty_volume`` serves a request
+from an idle volume of the same size when there is one, as OpenCV's StereoSGBM keeps its
+buffer between calls.
 
 A volume is idle when nothing but this module refers to it (its reference count), so an
 array a caller still holds, or a view of it, is never handed out twice. A request that no
