@@ -494,10 +494,14 @@ class FuzzySystem:
         if D > 1 and any(_planes_only(a, region) for a in arrays):
             # a strip's rows of score volumes: each disparity's plane is one contiguous
             # block but the volume is not, and a copy of it would be as large as the volume
+            def plane(a, d):
+                if a.shape[1:] == region:
+                    return a[d].reshape(1, N)
+                return np.ascontiguousarray(np.broadcast_to(a[d], region)).reshape(1, N)
+            # a per-region input is the same plane at every disparity: made once
+            fixed = [plane(a, 0) if r else None for a, r in zip(arrays, per_region)]
             for d in range(D):
-                flat = [a[0 if r else d].reshape(1, N) if a.shape[1:] == region
-                        else np.ascontiguousarray(np.broadcast_to(a[0 if r else d], region)).reshape(1, N)
-                        for a, r in zip(arrays, per_region)]
+                flat = [f if r else plane(a, d) for a, f, r in zip(arrays, fixed, per_region)]
                 self._rate_flat(flat, per_region, out[d:d + 1], tolerance, exact_limit // D)
             return out.reshape((D,) + region)
         flat = [np.ascontiguousarray(np.broadcast_to(a, (a.shape[0],) + region)).reshape(a.shape[0], -1)
