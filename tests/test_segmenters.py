@@ -74,3 +74,49 @@ def test_relabelling_is_the_rank_among_the_labels_present(seed, dtype, n, offset
     assert seg.labels.dtype == np.int32
     assert np.array_equal(seg.labels, inverse.reshape(labels.shape))
     assert seg.n == len(np.unique(labels))
+
+
+def test_slic_colour_sums_are_the_sequential_ones_for_any_split():
+    # the sums run in parallel over groups of labels; each label's colours must still be
+    # added in raster order, so the centres (and labels) are the sequential pass's
+    import sys
+
+    from fusionstereo_plugins import segmenter  # noqa: F401
+    slic_module = sys.modules["fusionstereo_plugins.segmenter.slic"]
+    rng = np.random.default_rng(3)
+    H, W, K = 70, 90, 30
+    L, A, B = (rng.normal(0, 30, (H, W)).astype(np.float32) for _ in range(3))
+    centers = np.column_stack([rng.normal(0, 30, (K, 3)), rng.uniform(0, H - 1, K),
+                               rng.uniform(0, W - 1, K)])
+    step = 12.0
+    labels = np.full((H, W), -1, np.int32)
+    for k in range(K):              # each label within a step of its centre's row, as _assign
+        cy = centers[k, 3]
+        y0, y1 = max(0, int(cy - step)), min(H, int(cy + step) + 1)
+        rows = rng.integers(y0, y1, 40)
+        labels[rows, rng.integers(0, W, 40)] = k
+    expected = np.zeros((K, 6))
+    for y in range(H):
+        for x in range(W):
+            k = labels[y, x]
+            if k >= 0:
+                expected[k, :3] += (L[y, x], A[y, x], B[y, x])
+                expected[k, 3:] += (y, x, 1)
+    for groups in (1, 2, 5, 13):
+        sums = np.empty((K, 6))
+        slic_module._sums(L, A, B, labels, centers, step, groups, sums)
+        assert np.array_equal(sums, expected), groups
+
+
+def test_slic_does_not_depend_on_the_threads(registry, motorcycle):
+    from fusionstereo.matching.threads import n_threads, set_threads
+
+    before, out = n_threads(), []
+    try:
+        for k in (1, 2):
+            set_threads(k)
+            out.append(registry.create("segmenter", "slic", {"n_segments": 300})
+                       .segment(motorcycle.left[:240, :320]).labels)
+    finally:
+        set_threads(before)
+    assert np.array_equal(out[0], out[1])

@@ -16,13 +16,13 @@ def _rgb(image):
 class SLIC(Segmenter):
     """SLIC superpixels (Achanta et al. 2012) in CIELAB, connectivity enforced.
 
-    ``backend='numba'`` (default) runs our kernels (about 0.1 s for 741 x 500);
+    ``backend='numba'`` (default) runs our kernels (about 35 ms for 741 x 500 on two cores);
     ``'skimage'`` runs scikit-image's ``slic``. The request is corrected once when the first
     result misses it by more than 10%, so the count lands within 20% of ``n_segments``.
     """
 
     name = "slic"
-    summary = "SLIC superpixels (scikit-image), count within 20% of n_segments"
+    summary = "SLIC superpixels (numba kernels, or scikit-image's), count within 20% of n_segments"
     parameters = {
         "n_segments": N_SEGMENTS,
         "compactness": Param(float, 10.0, "colour vs space weight (larger: squarer)", min=1e-3),

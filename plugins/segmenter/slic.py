@@ -49,24 +49,24 @@ def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
                     lrow[i] = k if better else lrow[i]
 
 
-@njit(cache=True, nogil=True)
-def _slic_iterate(lab, centers, order, step, compactness, iters, bands):
-    H, W, _ = lab.shape
-    L = np.ascontiguousarray(lab[..., 0])
-    A = np.ascontiguousarray(lab[..., 1])
-    B = np.ascontiguousarray(lab[..., 2])
+@njit(cache=True, nogil=True, parallel=True)
+def _sums(L, A, B, labels, centers, step, groups, sums):
+    """sums[k] = (colour sums, y sum, x sum, count) of label k's pixels, each label's
+    colours added in raster order (the order of a sequential pass, so the centres do not
+    depend on the threads). A label's pixels lie within a grid step of the centre they were
+    assigned to, so the labels are split into ``groups`` by the row of that centre, and a
+    group reads only the rows its labels can reach: the groups run in parallel and each
+    label's additions stay those of the sequential pass."""
+    H, W = L.shape
     K = centers.shape[0]
-    labels = -np.ones((H, W), np.int32)
-    dist = np.empty((H, W), np.float64)
-    wsp = (compactness / step) ** 2
-    sums = np.zeros((K, 6), np.float64)
-    for _ in range(iters):
-        _assign(L, A, B, centers, order, step, wsp, labels, dist, bands)
-        # sequential: the order of the colour sums is the one every run uses. A row's run
-        # of one label adds its colours in that order but in registers (a chain through
-        # memory otherwise), and its coordinates and count at once (integers: exact)
-        sums[:] = 0.0
-        for y in range(H):
+    group = np.empty(K, np.int64)
+    for k in range(K):
+        group[k] = min(groups - 1, max(0, int(centers[k, 3] * groups / H)))
+    sums[:] = 0.0
+    for g in prange(groups):
+        y0 = max(0, int(g * H / groups - step) - 1)
+        y1 = min(H, int((g + 1) * H / groups + step) + 2)
+        for y in range(y0, y1):
             lrow, crow0, crow1, crow2 = labels[y], L[y], A[y], B[y]
             x = 0
             while x < W:
@@ -74,7 +74,9 @@ def _slic_iterate(lab, centers, order, step, compactness, iters, bands):
                 end = x + 1
                 while end < W and lrow[end] == k:
                     end += 1
-                if k >= 0:
+                if k >= 0 and group[k] == g:
+                    # a run's colours in registers (a chain through memory otherwise), its
+                    # coordinates and count at once (integers: exact)
                     s0, s1, s2 = sums[k, 0], sums[k, 1], sums[k, 2]
                     for i in range(x, end):
                         s0 += crow0[i]
@@ -86,6 +88,21 @@ def _slic_iterate(lab, centers, order, step, compactness, iters, bands):
                     sums[k, 4] += (x + end - 1) * n // 2
                     sums[k, 5] += n
                 x = end
+
+
+@njit(cache=True, nogil=True)
+def _slic_iterate(L, A, B, centers, order, step, compactness, iters, bands, groups):
+    """L, A, B: float32 planes (the colours as converted; float64 arithmetic on them gives
+    what float64 planes would, at two thirds of the memory traffic)."""
+    H, W = L.shape
+    K = centers.shape[0]
+    labels = -np.ones((H, W), np.int32)
+    dist = np.empty((H, W), np.float64)
+    wsp = (compactness / step) ** 2
+    sums = np.zeros((K, 6), np.float64)
+    for _ in range(iters):
+        _assign(L, A, B, centers, order, step, wsp, labels, dist, bands)
+        _sums(L, A, B, labels, centers, step, groups, sums)
         for k in range(K):
             if sums[k, 5] > 0:
                 for j in range(5):
@@ -139,7 +156,7 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
     rgb = np.ascontiguousarray(rgb, np.float32)
     if sigma > 0:
         rgb = cv2.GaussianBlur(rgb, (0, 0), sigma)
-    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab).astype(np.float64)
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab)       # float32; float64 wherever computed on
     H, W = lab.shape[:2]
     step = max(1.0, np.sqrt(H * W / max(1, n_segments)))
     ys = np.arange(step / 2, H, step)
@@ -147,26 +164,33 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
     gy, gx = np.meshgrid(ys, xs, indexing="ij")
     iy = np.clip(gy.astype(int), 0, H - 1).ravel()
     ix = np.clip(gx.astype(int), 0, W - 1).ravel()
-    # move each seed to the lowest-gradient pixel of its 3x3 neighbourhood
-    grad = np.zeros((H, W))
+    # move each seed to the lowest-gradient pixel of its 3x3 neighbourhood (the squared
+    # central differences of L, infinite on the border), computed at those 9 pixels only
     g = lab[..., 0]
-    grad[1:-1, 1:-1] = (g[1:-1, 2:] - g[1:-1, :-2]) ** 2 + (g[2:, 1:-1] - g[:-2, 1:-1]) ** 2
-    grad[[0, -1], :] = np.inf
-    grad[:, [0, -1]] = np.inf
     best_y, best_x, best_g = iy.copy(), ix.copy(), np.full(iy.shape, np.inf)
+
+    def at(y, x):
+        return g[y, x].astype(np.float64)
+
     for oy in (-1, 0, 1):
         for ox in (-1, 0, 1):
             yy, xx = np.clip(iy + oy, 0, H - 1), np.clip(ix + ox, 0, W - 1)
-            v = grad[yy, xx]
+            inner = (yy > 0) & (yy < H - 1) & (xx > 0) & (xx < W - 1)
+            y1, x1 = np.where(inner, yy, 1), np.where(inner, xx, 1)
+            yn, xn = np.minimum(y1 + 1, H - 1), np.minimum(x1 + 1, W - 1)
+            v = (at(y1, xn) - at(y1, x1 - 1)) ** 2 + (at(yn, x1) - at(y1 - 1, x1)) ** 2
+            v = np.where(inner, v, np.inf)
             better = v < best_g
             best_y[better], best_x[better], best_g[better] = yy[better], xx[better], v[better]
-    centers = np.column_stack([lab[best_y, best_x], best_y.astype(float), best_x.astype(float)])
+    centers = np.column_stack([lab[best_y, best_x].astype(np.float64), best_y.astype(float),
+                               best_x.astype(float)])
     # bands about a grid step high: a band's rows of the image stay in cache while its
     # centres are visited
     bands = max(1, min(H, max(4 * numba.get_num_threads(), int(H / step))))
     # the seeds' grid column by column (seed k is row k // len(xs), column k % len(xs))
     order = np.arange(len(ys) * len(xs)).reshape(len(ys), len(xs)).T.ravel().copy()
-    labels = _slic_iterate(lab, np.ascontiguousarray(centers), order, step, compactness, iters,
-                           bands)
+    planes = [np.ascontiguousarray(lab[..., i]) for i in range(3)]
+    labels = _slic_iterate(*planes, np.ascontiguousarray(centers), order, step, compactness,
+                           iters, bands, 2 * numba.get_num_threads())
     min_size = max(1, int(H * W / max(1, len(centers)) / 4))
     return _enforce_connectivity(labels, min_size)
