@@ -466,7 +466,8 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
                 defined = count >= min_overlap * fixed_seg[0, k] - 1e-9
                 res[k] = min(1.0, max(0.0, total / max(count, 1))) if defined else np.nan
             continue
-        plane = np.zeros((H, W), np.float32)
+        # every pixel in [x0, x1) is written below, and the window sums read no other
+        plane = np.empty((H, W), np.float32)
         for k in range(nr):
             _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0, x1, joint,
                         margins[k], ha, hb, logtab, step, cells, plane)
