@@ -340,12 +340,14 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
 
 @njit(cache=True, nogil=True, inline="always")
 def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha, hb, logtab,
-                step, cells, plane):
+                step, plane):
     """Pixel mode: the pointwise mutual information / H(A,B) of one region's valid pixels
     (left bin ``la`` of the region's pixels in order, right bin at x - d) into ``plane``.
     H(A,B) comes from sum_cells c log c, grown by step[c] as in _region_mi; the marginals'
-    logs are looked up once per bin, not once per pixel. The histograms are zeroed after use
-    (the next region reuses them)."""
+    logs are looked up once per bin, not once per pixel. The second pass reads the bins
+    again (from cache) rather than a list of them written by the first. The histograms are
+    zeroed after use (the next region reuses them): the joint's rows of the left bins the
+    region has."""
     # the left marginal is the region's, less the pixels the right image's edge cuts off
     ha[:] = ha_full
     m = 0
@@ -358,7 +360,6 @@ def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha
             continue
         b = br[oy[j], x - d]
         cell = a * bins + b
-        cells[0, m], cells[1, m], cells[2, m] = cell, a, b
         sj += step[joint[cell]]
         joint[cell] += 1
         hb[b] += 1
@@ -375,15 +376,16 @@ def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha
     for k in range(bins):
         offa[k] = lc - logtab[ha[k]]
         offb[k] = logtab[hb[k]]
-    q = 0
     for j in range(start, stop):
         x = ox[j]
         if x < x0 or x >= x1:
             continue
-        plane[oy[j], x] = (logtab[joint[cells[0, q]]] + offa[cells[1, q]] - offb[cells[2, q]]) * inv
-        q += 1
-    for q in range(m):
-        joint[cells[0, q]] = 0
+        y, a = oy[j], la[j]
+        b = br[y, x - d]
+        plane[y, x] = (logtab[joint[a * bins + b]] + offa[a] - offb[b]) * inv
+    for a in range(bins):
+        if ha_full[a] > 0:
+            joint[a * bins:(a + 1) * bins] = 0
     hb[:] = 0
 
 
@@ -457,12 +459,12 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
         joint = np.zeros(bins * bins, np.int32)
         ha = np.zeros(bins, np.int32)
         hb = np.zeros(bins, np.int32)
-        cells = np.empty((3, largest), np.int32)
+        cells = np.empty(largest if mode == SEGMENTS else 0, np.int32)
         if mode == SEGMENTS:
             res = out[i, 0]
             for k in range(nr):
                 total, count = _region_mi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0,
-                                          x1, joint, margins[k], hb, logtab, step, cells[0])
+                                          x1, joint, margins[k], hb, logtab, step, cells)
                 defined = count >= min_overlap * fixed_seg[0, k] - 1e-9
                 res[k] = min(1.0, max(0.0, total / max(count, 1))) if defined else np.nan
             continue
@@ -470,7 +472,7 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
         plane = np.empty((H, W), np.float32)
         for k in range(nr):
             _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0, x1, joint,
-                        margins[k], ha, hb, logtab, step, cells, plane)
+                        margins[k], ha, hb, logtab, step, plane)
         ring = np.zeros((2 * r + 1, 2, W), np.float32)
         sums = np.empty((1, W), np.float32)
         band = np.empty((1, W), np.float32)
