@@ -5,7 +5,7 @@
 Growth: Motorcycle resampled by 0.79, 1, 1.26, 1.59 and 2 (the disparity range scaled with
 it: 51 to 128 disparities), so pixels x disparities spans 16 x; each stage's time (the least of
 five runs on fresh pairs, the sizes taken in turn in each round, the stage cache off,
-each run from an empty pool of scratch volumes) is fitted as a power of the quantity its work
+each run after an untimed one of the same size, as in a study) is fitted as a power of the quantity its work
 grows with: pixels x disparities for the stages that fill or read a cost volume (score, fuse,
 select), pixels for the others (segment, refiners). Target: exponent 1.0 +- 0.1.
 
@@ -25,7 +25,6 @@ import cv2
 import numpy as np
 
 from fusionstereo import get_registry
-from fusionstereo.matching import buffers
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
 from fusionstereo.matching.types import StereoPair
@@ -78,12 +77,14 @@ def stage_times(scales, repeats: int = 5) -> list[dict]:
     runs = [[] for _ in scales]
     for k in range(repeats):
         for j, scale in enumerate(scales):
-            # each run from an empty pool of scratch volumes: the previous size's would be let
-            # go (unmapped) inside this run's first stage, charging one size's clean-up to
-            # the next (the largest's to the smallest, at the start of a round)
-            buffers.release()
             # one code path at every size: the whole pair, never strips (which the largest
-            # sizes would take with the default budget); the full-size run below takes strips
+            # sizes would take with the default budget); the full-size run below takes strips.
+            # First an untimed match of another fresh pair of this size, so that the timed one
+            # finds its scratch volumes as a study's matches do (the previous size's would
+            # otherwise be unmapped inside its first stage, and its own first touched in
+            # each stage, at a cost this shared host varies by 2 to 5 x from run to run)
+            Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
+                resampled(scale, 100 + k))
             r = Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
                 resampled(scale, k + 1))
             runs[j].append(r.timings)
