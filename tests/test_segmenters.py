@@ -120,3 +120,14 @@ def test_slic_does_not_depend_on_the_threads(registry, motorcycle):
     finally:
         set_threads(before)
     assert np.array_equal(out[0], out[1])
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 7), (7, 1), (2, 2), (2, 9), (40, 3)])
+def test_slic_on_images_a_pixel_or_two_thin(registry, shape):
+    # the seeds' gradient reads the pixels around each seed: on a border-only image every
+    # read is clamped (a one-row image has no row below its seeds)
+    img = np.random.default_rng(2).random(shape + (3,)).astype(np.float32)
+    n = min(2, shape[0] * shape[1])
+    seg = registry.create("segmenter", "slic", {"n_segments": n}).segment(img)
+    assert seg.labels.shape == shape
+    assert seg.labels.min() == 0 and seg.labels.max() == seg.n - 1

@@ -176,9 +176,10 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
         for ox in (-1, 0, 1):
             yy, xx = np.clip(iy + oy, 0, H - 1), np.clip(ix + ox, 0, W - 1)
             inner = (yy > 0) & (yy < H - 1) & (xx > 0) & (xx < W - 1)
-            y1, x1 = np.where(inner, yy, 1), np.where(inner, xx, 1)
-            yn, xn = np.minimum(y1 + 1, H - 1), np.minimum(x1 + 1, W - 1)
-            v = (at(y1, xn) - at(y1, x1 - 1)) ** 2 + (at(yn, x1) - at(y1 - 1, x1)) ** 2
+            # on the border the differences are read at clamped pixels and discarded
+            ya, yb = np.maximum(yy - 1, 0), np.minimum(yy + 1, H - 1)
+            xa, xb = np.maximum(xx - 1, 0), np.minimum(xx + 1, W - 1)
+            v = (at(yy, xb) - at(yy, xa)) ** 2 + (at(yb, xx) - at(ya, xx)) ** 2
             v = np.where(inner, v, np.inf)
             better = v < best_g
             best_y[better], best_x[better], best_g[better] = yy[better], xx[better], v[better]
