@@ -105,6 +105,21 @@ def test_ncc_zncc_match_direct_formula(registry, motorcycle):
         assert zncc[s] == pytest.approx(z_ref, abs=1e-5)
 
 
+@pytest.mark.parametrize("mode", ["segments", "pixels"])
+def test_nmi_uniform_bins_put_levels_outside_0_1_in_the_end_bins(registry, motorcycle, mode):
+    # grey levels beyond [0, 1] (a gain or bias applied without clipping) fall in the first
+    # or last bin, so the scores are those of the clipped views
+    L, R = grey(motorcycle.left)[50:130, 300:420], grey(motorcycle.right)[50:130, 300:420]
+    L, R = 1.6 * L - 0.3, 1.4 * R - 0.2
+    assert L.min() < 0 and L.max() > 1 and R.min() < 0
+    sup = Support(mode, radius=1, segmentation=grid_seg(80, 120, 20, 24))
+    nmi = registry.create("cost", "nmi", {"bins": 16, "binning": "uniform"})
+    got = nmi.score(L, R, (0, 8), sup).values
+    ref = nmi.score(np.clip(L, 0, 1), np.clip(R, 0, 1), (0, 8), sup).values
+    assert np.array_equal(got, ref, equal_nan=True)
+    assert np.nanmin(got) >= 0 and np.nanmax(got) <= 1
+
+
 def test_nmi_matches_histogram_definition(registry, motorcycle):
     from fusionstereo_plugins.cost.mutual_information import quantile_bins
     L, R = grey(motorcycle.left)[50:130, 300:420], grey(motorcycle.right)[50:130, 300:420]

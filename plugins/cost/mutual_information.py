@@ -42,7 +42,8 @@ def _rank_bins(flat, order, bins):
 
 
 def uniform_bins(g: np.ndarray, bins: int) -> np.ndarray:
-    return np.minimum((g * bins).astype(np.int32), bins - 1).reshape(g.shape)
+    """Bin index of [0, 1] cut evenly, levels outside it in the end bins; H x W int32."""
+    return np.clip(np.floor(g * bins), 0, bins - 1).astype(np.int32).reshape(g.shape)
 
 
 @njit(cache=True, nogil=True)
