@@ -145,6 +145,60 @@ def test_sgm_selector_smooths_a_noisy_volume_and_needs_pixel_mode():
         SGM().select({"s": sim[:, 0, :]}, ds)
 
 
+def _textbook_path_sums(C, p1, p2, offsets):
+    """Hirschmueller's recurrence (PAMI 2008, eq. 13) written plainly: for each path, whose
+    previous pixel is p + offset, L(p, d) = C(p, d) + min(L(p', d), L(p', d -+ 1) + p1,
+    min L(p') + p2) - min L(p'), and L = C where p' lies outside the image."""
+    H, W, D = C.shape
+    S = np.zeros((H, W, D), np.int64)
+    for oy, ox in offsets:
+        L = np.zeros((H, W, D), np.int64)
+        for y in (range(H) if oy <= 0 else range(H - 1, -1, -1)):
+            for x in (range(W) if ox <= 0 else range(W - 1, -1, -1)):
+                yp, xp = y + oy, x + ox
+                c = C[y, x].astype(np.int64)
+                if not (0 <= yp < H and 0 <= xp < W):
+                    L[y, x] = c
+                    continue
+                prev = L[yp, xp]
+                m = prev.min()
+                step = np.full(D, np.iinfo(np.int64).max // 2)
+                step[1:] = np.minimum(step[1:], prev[:-1] + p1)
+                step[:-1] = np.minimum(step[:-1], prev[1:] + p1)
+                L[y, x] = c + np.minimum(np.minimum(prev, step), m + p2) - m
+        S += L
+    return S
+
+
+@pytest.mark.parametrize("paths", [4, 8])
+def test_sgm_path_sums_and_winners_equal_the_textbook_recurrence(paths):
+    from fusionstereo_plugins.selector.sgm import path_sums, penalties, winners
+    rng = np.random.default_rng(3)
+    H, W, D = 9, 13, 7
+    C = rng.integers(0, 256, (H, W, D)).astype(np.uint8)
+    C[2:5, 3:8] = (np.arange(D)[None, None, :] != 2) * 200      # a region that wants d = 2
+    p1, p2 = penalties(0.03, 0.2)
+    offsets = [(0, -1), (0, 1), (-1, 0), (1, 0)]
+    if paths == 8:
+        offsets += [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+    want = _textbook_path_sums(C, int(p1), int(p2), offsets)
+    got = path_sums(C, p1, p2, paths)
+    assert np.array_equal(got.astype(np.int64), want)
+    # winners: the first d at the least sum, refused unless it beats every sum more than one
+    # disparity away by the uniqueness ratio
+    ds = np.arange(D) + 5
+    ratio = 0.5
+    left, _, around = winners(got, ds, np.ones((H, W), bool), ratio, False)
+    arg = want.argmin(axis=2)
+    best = want.min(axis=2)
+    far = np.where(np.abs(np.arange(D)[None, None, :] - arg[..., None]) > 1, want, 1 << 40)
+    unique = best * (1 + ratio) < far.min(axis=2)
+    assert unique.any() and not unique.all()
+    assert np.array_equal(np.isnan(left), ~unique)
+    assert np.array_equal(left[unique], ds[arg[unique]])
+    assert np.array_equal(around[1][unique], best[unique])
+
+
 def test_sgm_in_a_pipeline(shift_pair):
     cfg = {"support": {"mode": "pixels", "radius": 2, "bounded": False},
            "costs": {"census": {}}, "selector": {"plugin": "sgm", "paths": 4}}

@@ -55,30 +55,33 @@ def quantise_costs(sim, scale, out):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _path_step(c, prev, cur, acc, p1, p2):
-    """cur[d] = c[d] + min(prev[d], prev[d -+ 1] + p1, min(prev) + p2) - min(prev), added to
-    acc. prev and cur are int16, padded (entry d + 1; entries 0 and D + 1 are PAD)."""
-    D = c.shape[0]
-    mid, lo, hi, out = prev[1:D + 1], prev[0:D], prev[2:D + 2], cur[1:D + 1]
-    m = mid[0]
+def _path_step(C, S, y, x, prev, cur, k, xp, xc, p1, p2):
+    """cur[k, xc, d] = C[y, x, d] + min(p[d], p[d -+ 1] + p1, min(p) + p2) - min(p), where
+    p = prev[k, xp], added to S[y, x, d]. prev and cur are int16, padded (entry d + 1;
+    entries 0 and D + 1 are PAD).
+
+    It indexes the whole arrays: views of their rows, made at every step, made the paths
+    30 to 40 % slower (51 to 128 disparities)."""
+    D = C.shape[2]
+    m = prev[k, xp, 1]
     for d in range(D):
-        m = min(m, mid[d])
+        m = min(m, prev[k, xp, d + 1])
     jump = np.int16(m + p2)
     for d in range(D):
-        best = min(min(mid[d], jump), np.int16(min(lo[d], hi[d]) + p1))
-        v = np.int16(np.int16(c[d]) + best - m)
-        out[d] = v
-        acc[d] = np.uint16(acc[d] + v)
+        best = min(min(prev[k, xp, d + 1], jump),
+                   np.int16(min(prev[k, xp, d], prev[k, xp, d + 2]) + p1))
+        v = np.int16(np.int16(C[y, x, d]) + best - m)
+        cur[k, xc, d + 1] = v
+        S[y, x, d] = np.uint16(S[y, x, d] + v)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _path_start(c, cur, acc):
-    D = c.shape[0]
-    out = cur[1:D + 1]
+def _path_start(C, S, y, x, cur, k, xc):
+    D = C.shape[2]
     for d in range(D):
-        v = np.int16(c[d])
-        out[d] = v
-        acc[d] = np.uint16(acc[d] + v)
+        v = np.int16(C[y, x, d])
+        cur[k, xc, d + 1] = v
+        S[y, x, d] = np.uint16(S[y, x, d] + v)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -91,19 +94,19 @@ def horizontal_paths(C, S, p1, p2):
     BLOCK = 8
     for b in prange((H + BLOCK - 1) // BLOCK):
         y0, y1 = b * BLOCK, min(H, b * BLOCK + BLOCK)
-        prev = np.full((BLOCK, D + 2), PAD, np.int16)
-        cur = np.full((BLOCK, D + 2), PAD, np.int16)
+        prev = np.full((BLOCK, 1, D + 2), PAD, np.int16)
+        cur = np.full((BLOCK, 1, D + 2), PAD, np.int16)
         for y in range(y0, y1):
             S[y] = 0
         for step in (1, -1):
             x = 0 if step == 1 else W - 1
             for y in range(y0, y1):
-                _path_start(C[y, x], cur[y - y0], S[y, x])
+                _path_start(C, S, y, x, cur, y - y0, 0)
             for i in range(1, W):
                 prev, cur = cur, prev
                 x += step
                 for y in range(y0, y1):
-                    _path_step(C[y, x], prev[y - y0], cur[y - y0], S[y, x], p1, p2)
+                    _path_step(C, S, y, x, prev, cur, y - y0, 0, 0, p1, p2)
             prev, cur = cur, prev
 
 
@@ -111,15 +114,14 @@ def horizontal_paths(C, S, p1, p2):
 def _sweep_row(C, S, y, first, prev, cur, dirs, p1, p2):
     """One row of the vertical and diagonal paths of a sweep: for each pixel, the paths
     coming from the previous row (pixels x + dirs[k] of ``prev[k]``)."""
-    H, W, D = C.shape
+    W = C.shape[1]
     for x in prange(W):
-        c, acc = C[y, x], S[y, x]
         for k in range(dirs.size):
             xp = x + dirs[k]
             if first or xp < 0 or xp >= W:
-                _path_start(c, cur[k, x], acc)
+                _path_start(C, S, y, x, cur, k, x)
             else:
-                _path_step(c, prev[k, xp], cur[k, x], acc, p1, p2)
+                _path_step(C, S, y, x, prev, cur, k, xp, x, p1, p2)
 
 
 @njit(cache=True, nogil=True)
@@ -158,11 +160,11 @@ def winners(S, ds, defined, ratio, diagonal):
             while s[arg] != best:
                 arg += 1
             if ratio > 0:
+                # one loop over every d, the winner's neighbours masked: it vectorises, where
+                # two loops over the ranges either side of them ran mostly in scalar tails
                 second = np.uint16(65535)
-                for d in range(0, max(0, arg - 1)):
-                    second = min(second, s[d])
-                for d in range(min(D, arg + 2), D):
-                    second = min(second, s[d])
+                for d in range(D):
+                    second = min(second, s[d] if abs(d - arg) > 1 else np.uint16(65535))
                 if not np.float64(best) * (1.0 + ratio) < np.float64(second):
                     continue
             left[y, x] = ds[arg]
