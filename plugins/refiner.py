@@ -304,11 +304,11 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
     W = disp.shape[1]
     planes = np.zeros((n, 4))
     known = np.zeros(n, np.int64)
+    flat = disp.reshape(-1)
     for s in prange(n):
         c = 0
         for j in range(starts[s], starts[s + 1]):
-            p = order[j]
-            if not np.isnan(disp[p // W, p % W]):
+            if not np.isnan(flat[order[j]]):
                 c += 1
         known[s] = c
     first = np.empty(n, np.uint64)
@@ -331,10 +331,10 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
         i = 0
         for j in range(a0, a1):
             p = order[j]
-            y, x = p // W, p % W
-            v = disp[y, x]
+            v = flat[p]
             if not np.isnan(v):
-                xs[i], ys[i], ds[i] = x, y, v
+                y = p // W
+                xs[i], ys[i], ds[i] = p - y * W, y, v
                 i += 1
         best_in, ba, bb, bc = -1, 0.0, 0.0, 0.0
         for _ in range(iters):
@@ -360,11 +360,13 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
                     cnt += 1
             if cnt > best_in:
                 best_in, ba, bb, bc = cnt, a, b, c
-        # least squares on the inliers of the best hypothesis
+        # least squares on the inliers of the best hypothesis, in coordinates from the
+        # segment's first known pixel (the normal equations are then well conditioned)
+        xr, yr = xs[0], ys[0]
         sxx = sxy = sx = syy = sy = s1 = sxd = syd = sd = 0.0
         for j in range(k):
             if abs(ba * xs[j] + bb * ys[j] + bc - ds[j]) <= thresh:
-                x, y, v = xs[j], ys[j], ds[j]
+                x, y, v = xs[j] - xr, ys[j] - yr, ds[j]
                 sxx += x * x
                 sxy += x * y
                 sx += x
@@ -374,11 +376,17 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
                 sxd += x * v
                 syd += y * v
                 sd += v
-        M = np.array([[sxx, sxy, sx], [sxy, syy, sy], [sx, sy, s1]])
-        rhs = np.array([sxd, syd, sd])
-        if abs(np.linalg.det(M)) > 1e-6:
-            sol = np.linalg.solve(M, rhs)
-            ba, bb, bc = sol[0], sol[1], sol[2]
+        # the symmetric 3 x 3 system by Cramer's rule: a LAPACK call per segment cost more
+        # than the rest of a segment's fit on small segments
+        m00 = syy * s1 - sy * sy
+        m01 = sxy * s1 - sy * sx
+        m02 = sxy * sy - syy * sx
+        det = sxx * m00 - sxy * m01 + sx * m02
+        if abs(det) > 1e-6:
+            ba = (sxd * m00 - sxy * (syd * s1 - sy * sd) + sx * (syd * sy - syy * sd)) / det
+            bb = (sxx * (syd * s1 - sy * sd) - sxd * m01 + sx * (sxy * sd - syd * sx)) / det
+            c0 = (sxx * (syy * sd - syd * sy) - sxy * (sxy * sd - syd * sx) + sxd * m02) / det
+            bc = c0 - ba * xr - bb * yr
         planes[s, 0], planes[s, 1], planes[s, 2] = ba, bb, bc
         planes[s, 3] = best_in / m
     return planes

@@ -59,6 +59,31 @@ def test_plane_fit_recovers_slanted_plane_despite_outliers(registry):
     assert np.isfinite(out2).all() and np.abs(out2 - truth).max() < 1.0
 
 
+def test_plane_fit_refits_by_least_squares_on_the_inliers():
+    """The refit equals numpy's least squares on the inliers, on segments far from the
+    origin (where the normal equations in image coordinates are badly conditioned)."""
+    from fusionstereo.matching.support import by_label
+    from fusionstereo_plugins.refiner import _plane_fit
+    rng = np.random.default_rng(5)
+    H, W = 60, 2400
+    yy, xx = np.mgrid[0:H, 0:W]
+    labels = (xx // 300) + 8 * (yy // 30)          # 16 segments, 300 x 30, up to x = 2400
+    a, b, c = rng.uniform(-0.2, 0.2, 16), rng.uniform(-0.2, 0.2, 16), rng.uniform(20, 200, 16)
+    truth = a[labels] * xx + b[labels] * yy + c[labels]
+    inlier = rng.random((H, W)) > 0.25
+    d = np.where(inlier, truth + rng.normal(0, 0.01, truth.shape),
+                 truth + rng.choice([-1, 1], truth.shape) * rng.uniform(3, 30, truth.shape))
+    d = d.astype(np.float32)
+    order, starts = by_label(labels, 16)
+    planes = _plane_fit(d, 16, order, starts, 20, 1.0, 0.3, 0)
+    for s in range(16):
+        m = (labels == s) & inlier
+        A = np.column_stack([xx[m], yy[m], np.ones(m.sum())]).astype(np.float64)
+        want = np.linalg.lstsq(A, d[m].astype(np.float64), rcond=None)[0]
+        assert np.allclose(planes[s, :3], want, rtol=0, atol=1e-7)
+        assert planes[s, 3] == pytest.approx(m.sum() / (labels == s).sum())
+
+
 def test_plane_fit_needs_segments(registry):
     from fusionstereo.plugin.errors import ParameterError
     with pytest.raises(ParameterError, match="needs a segmenter"):
