@@ -62,8 +62,9 @@ def test_plane_fit_recovers_slanted_plane_despite_outliers(registry):
 def test_plane_fit_refits_by_least_squares_on_the_inliers():
     """The refit equals numpy's least squares on the inliers, on segments far from the
     origin (where the normal equations in image coordinates are badly conditioned)."""
-    from fusionstereo.matching.support import by_label
     from fusionstereo_plugins.refiner import _plane_fit
+
+    from fusionstereo.matching.support import by_label
     rng = np.random.default_rng(5)
     H, W = 60, 2400
     yy, xx = np.mgrid[0:H, 0:W]
