@@ -1,21 +1,34 @@
 """How the default pipeline's time grows with the pair, and a 6-megapixel pair in memory.
 
-    python benchmarks/bench_scale.py [--skip-full]     # exit 1 if a target is missed
+    python benchmarks/bench_scale.py [--skip-full] [--scene motorcycle|synthetic]
+                                     # exit 1 if a target is missed
 
-Growth: Motorcycle resampled by 0.79, 1, 1.26, 1.59 and 2 (the disparity range scaled with
-it: 51 to 128 disparities), so pixels x disparities spans 16 x; each stage's time (the least of
-five runs on fresh pairs, the sizes taken in turn in each round, the stage cache off,
-each run after an untimed one of the same size, as in a study) is fitted as a power of the quantity its work
-grows with: pixels x disparities for the stages that fill or read a cost volume (score, fuse,
-select), pixels for the others (segment, refiners). Target: exponent 1.0 +- 0.1.
+Growth: one scene at five sizes, 585 x 395 to 1482 x 1000 pixels (Motorcycle's 741 x 500
+times 0.79, 1, 1.26, 1.59 and 2), the disparity range scaled with it (51 to 128
+disparities), so pixels x disparities spans 16 x; each stage's time (the least of five runs
+on fresh pairs, the sizes taken in turn in each round, the stage cache off, each run after
+an untimed one of the same size, as in a study) is fitted as a power of the quantity its
+work grows with: pixels x disparities for the stages that fill or read a cost volume (score,
+fuse, select), pixels for the others (segment, refiners). Target: exponent 1.0 +- 0.1.
 
-Full size: Motorcycle upsampled 4 x (2964 x 2000 pixels, disparities 0..255) in a new process,
-its peak resident memory (target: at most 8 GB) and its time against the growth fit's
+The scene (``--scene``): ``motorcycle`` (the default) is Motorcycle resampled (INTER_AREA
+down, INTER_LINEAR up), which smooths it as it grows: the share of pixels the left-right
+check leaves unknown, which the hole filler works on one by one, rises from 16 to 25 %, so
+the weighted median's growth measures the scene as well as the code. ``synthetic`` is the
+seeded dataset's textured planes rendered at each size, its texture's grain fixed in pixels
+and its objects' place and extent fixed in fractions of the image: that share stays at
+6.5 to 6.8 %, but SLIC's superpixels, which grow with the image over a grain that does not,
+break up at the larger sizes, and the count correction runs SLIC a second time there. The
+table prints the unknown share per size for either.
+
+Full size: the scene at 4 x (2964 x 2000 pixels, disparities 0..255) in a new process, its
+peak resident memory (target: at most 8 GB) and its time against the growth fit's
 prediction.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import subprocess
 import sys
@@ -37,8 +50,8 @@ sys.path.insert(0, {here!r})
 from bench_scale import resampled, DEFAULT
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
-pair = resampled(4.0)
-Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25))   # load the kernels
+pair = resampled(4.0, scene={scene!r})
+Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene={scene!r}))   # load the kernels
 t = time.perf_counter()
 r = Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(pair)
 seconds = time.perf_counter() - t
@@ -53,11 +66,20 @@ def DEFAULT() -> dict:
     return get_registry().get("matcher", "fusion").default_pipeline()
 
 
-def resampled(scale: float, bias: int = 0) -> StereoPair:
-    """Motorcycle resized by ``scale`` with its disparity range (and its ground truth)."""
+@functools.lru_cache(maxsize=None)
+def _views(scene: str, scale: float):
+    """Left and right views, left ground truth and largest disparity of ``scene`` at
+    ``scale`` times Motorcycle's size and disparity range."""
     m = get_registry().create("dataset", "motorcycle").load("motorcycle")
     H, W = m.shape
-    h, w = int(round(H * scale)), int(round(W * scale))
+    h, w, dmax = int(round(H * scale)), int(round(W * scale)), int(round(64 * scale)) - 1
+    if scene == "synthetic":
+        # seed 1: none of the held-out scenes' (101 to 112)
+        p = get_registry().create("dataset", "synthetic", {
+            "width": w, "height": h, "max_disparity": dmax, "n_objects": 5, "seeds": [1]}).load()
+        return p.left, p.right, p.gt, dmax
+    if scene != "motorcycle":
+        raise SystemExit(f"--scene: 'synthetic' or 'motorcycle' expected, got {scene!r}")
     mode = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
 
     def size(im):
@@ -65,12 +87,25 @@ def resampled(scale: float, bias: int = 0) -> StereoPair:
 
     gt = cv2.resize(np.nan_to_num(m.gt, nan=-1.0), (w, h), interpolation=cv2.INTER_NEAREST) * scale
     gt[gt < 0] = np.nan
-    right = np.clip(size(m.right) + bias / 255.0, 0, 1).astype(np.float32)
-    return StereoPair(size(m.left), right, (0, int(round(64 * scale)) - 1), gt=gt.astype(np.float32),
-                      name=f"motorcycle x{scale:g}")
+    return size(m.left), size(m.right), gt.astype(np.float32), dmax
 
 
-def stage_times(scales, repeats: int = 5) -> list[dict]:
+def resampled(scale: float, bias: int = 0, scene: str = "motorcycle") -> StereoPair:
+    """A fresh pair of ``scene`` at ``scale`` (new arrays; ``bias`` 8-bit levels added to
+    the right view, so that no two timed pairs are the same)."""
+    left, right, gt, dmax = _views(scene, scale)
+    right = np.clip(right + bias / 255.0, 0, 1).astype(np.float32)
+    return StereoPair(left.copy(), right, (0, dmax), gt=gt.copy(), name=f"{scene} x{scale:g}")
+
+
+def unknown_share(pair: StereoPair) -> float:
+    """The share of pixels the default leaves unknown after its left-right check."""
+    cfg = DEFAULT()
+    cfg["refiners"] = [{"plugin": "lr-check"}]
+    return float(np.isnan(Pipeline(cfg, cache=StageCache(enabled=False)).run(pair).values).mean())
+
+
+def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
     """Each stage's least time over ``repeats`` fresh pairs at each scale, the scales taken in
     turn within each repeat: a machine whose speed drifts over the minutes of the benchmark
     (a shared host) then slows every size alike instead of bending the fit."""
@@ -84,9 +119,9 @@ def stage_times(scales, repeats: int = 5) -> list[dict]:
             # otherwise be unmapped inside its first stage, and its own first touched in
             # each stage, at a cost this shared host varies by 2 to 5 x from run to run)
             Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
-                resampled(scale, 100 + k))
+                resampled(scale, 100 + k, scene))
             r = Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
-                resampled(scale, k + 1))
+                resampled(scale, k + 1, scene))
             runs[j].append(r.timings)
     # the least of the repeats: what the machine does when nothing else runs on it
     return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs]
@@ -95,16 +130,21 @@ def stage_times(scales, repeats: int = 5) -> list[dict]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-full", action="store_true", help="growth only")
+    ap.add_argument("--scene", default="motorcycle", choices=("motorcycle", "synthetic"),
+                    help="the scene grown (default: motorcycle)")
     args = ap.parse_args()
-    Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25))   # load kernels
+    scene = args.scene
+    print(f"scene: {scene}")
+    Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene=scene))   # load kernels
     sizes = []
-    table = stage_times(SCALES)
+    table = stage_times(SCALES, scene)
     for s, row in zip(SCALES, table):
-        pair = resampled(s)
+        pair = resampled(s, scene=scene)
         n, d = pair.shape[0] * pair.shape[1], pair.disparities[1] - pair.disparities[0] + 1
         sizes.append((n, d))
         print(f"scale {s:4.2f}: {pair.shape[1]} x {pair.shape[0]}, {d} disparities, "
-              f"{sum(row.values()):.2f} s")
+              f"{sum(row.values()):.2f} s; unknown after the left-right check "
+              f"{100 * unknown_share(pair):.1f} %")
     stages = list(table[0])
     print("\nseconds per stage: " + ", ".join(stages))
     for s_, row in zip(SCALES, table):
@@ -128,9 +168,9 @@ def main() -> int:
               f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}")
     if args.skip_full:
         return 0 if ok else 1
-    print("\nfull size: Motorcycle upsampled 4 x, in a new process ...")
+    print(f"\nfull size: the {scene} scene at 4 x, in a new process ...")
     from pathlib import Path
-    code = FULL.format(here=str(Path(__file__).parent))
+    code = FULL.format(here=str(Path(__file__).parent), scene=scene)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if out.returncode != 0:
         print(out.stderr[-2000:])
