@@ -25,7 +25,8 @@ def supports(registry, pair):
     seg = registry.create("segmenter", "slic", {"n_segments": 60}).segment(pair.left)
     return {"segments": Support("segments", segmentation=seg),
             "pixels bounded r1": Support("pixels", radius=1, bounded=True, segmentation=seg),
-            # radius 1 has a one-pass path of its own for the moments (plugins/cost/window3.py)
+            # radius 1 has a one-pass path of its own for the moments and census
+            # (plugins/cost/window3.py)
             "pixels box r1, any overlap": Support("pixels", radius=1, bounded=False, min_overlap=0.0),
             "pixels bounded r1, whole windows": Support("pixels", radius=1, bounded=True,
                                                         segmentation=seg, min_overlap=1.0),

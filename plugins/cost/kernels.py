@@ -32,7 +32,7 @@ from fusionstereo.matching.support import (
     window_sums,
 )
 
-from .window3 import FAST, moment_rows, moment_score
+from .window3 import FAST, hamming_rows, moment_rows, moment_score, popcount64
 
 
 # -- the scores of one row or of the segments ----------------------------------------------
@@ -146,14 +146,6 @@ def difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow):
         return
     for x in range(x1 - x0):
         t[x] *= w
-
-
-@njit(cache=True, nogil=True, inline="always")
-def popcount64(v):
-    v = v - ((v >> np.uint64(1)) & np.uint64(0x5555555555555555))
-    v = (v & np.uint64(0x3333333333333333)) + ((v >> np.uint64(2)) & np.uint64(0x3333333333333333))
-    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-    return (v * np.uint64(0x0101010101010101)) >> np.uint64(56)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -315,6 +307,9 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
     H, W = cl.shape
     for i in prange(ds.size):
         d = ds[i]
+        if mode == PIXELS and r == 1:     # the default's support: one pass per row
+            hamming_rows(cl, cr, d, arms, fixed_pix, min_overlap, bits, out[i])
+            continue
         x0, x1 = max(0, d), min(W, W + d)
         trow = np.zeros((1, W), np.float32)
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, 2, W), np.float32)

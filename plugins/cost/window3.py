@@ -1,8 +1,8 @@
-"""The moment costs (NCC, ZNCC) in pixel mode with radius 1, the default's support, as one
-pass per row: the horizontal sums of R, R^2 and L R straight from the views and the arms,
-then for the row above the vertical sums and the score, with no term, mask or sum row
-written in between (the general path in ``kernels`` makes six passes over each row; this
-one, 1.4 x faster on Motorcycle, is tested equal to it).
+"""The default's support (pixel mode, radius 1) as one pass per row, for the moment costs
+(NCC, ZNCC) and for census: the horizontal sums straight from the views (or the codes) and
+the arms, then for the row above the vertical sums and the score, with no term, mask or sum
+row written in between (the general path in ``kernels`` makes six passes over each row; this
+one is 1.4 x faster for ZNCC and 1.15 x for census on Motorcycle, and is tested equal to it).
 
 Columns whose 3 x 3 window the right image's edge cuts (and those outside it) are summed
 pixel by pixel, with the left view's terms restricted to the columns in the right image,
@@ -170,3 +170,81 @@ def moment_rows(fl, fr, d, arms, fixed_pix, min_overlap, zero_mean, ring, out):
             _hrow(fl, fr, arms, y, d, x0, x1, ring[y % 3])
         if y >= 1:
             _emit(fl, arms, ring, fixed_pix, y - 1, x0, x1, min_overlap, zero_mean, out[y - 1])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def popcount64(v):
+    """Set bits of a uint64 (a SWAR count)."""
+    v = v - ((v >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    v = (v & np.uint64(0x3333333333333333)) + ((v >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    v = (v + (v >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (v * np.uint64(0x0101010101010101)) >> np.uint64(56)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hamming_hrow(cl, cr, arms, y, d, x0, x1, h, slot):
+    """slot[0, x] = sum over x's horizontal arm (within [x0, x1)) of the Hamming distances of
+    the census codes at row y, slot[1, x] = how many pixels that is; h: W float32 scratch."""
+    W = cl.shape[1]
+    a, b = cl[y, x0:x1], cr[y, x0 - d:x1 - d]
+    hv = h[x0:x1]
+    for x in range(x1 - x0):
+        hv[x] = np.float32(popcount64(a[x] ^ b[x]))
+    left, right = arms[0, y], arms[1, y]
+    lo, hi = x0 + 1, x1 - 1
+    if hi > lo:
+        ta, tb, tc = h[lo - 1:hi - 1], h[lo:hi], h[lo + 1:hi + 1]
+        ml_, mr_ = left[lo:hi], right[lo:hi]
+        s0, s1 = slot[0, lo:hi], slot[1, lo:hi]
+        one = np.float32(1.0)
+        for x in range(hi - lo):
+            ml, mr = np.float32(ml_[x] >= 1), np.float32(mr_[x] >= 1)
+            s0[x] = tb[x] + ml * ta[x] + mr * tc[x]
+            s1[x] = one + ml + mr
+    slot[:, :max(0, x0 - 1)] = 0.0        # windows wholly off the right image
+    slot[:, min(W, x1 + 1):] = 0.0
+    for e in range(_n_cut(x0, x1, W)):    # and those its edge cuts
+        x = _cut(e, x0, x1, W)
+        t = n = np.float32(0.0)
+        for j in range(-np.int64(left[x]), np.int64(right[x]) + 1):
+            xx = x + j
+            if x0 <= xx < x1:
+                t += h[xx]
+                n += np.float32(1.0)
+        slot[0, x], slot[1, x] = t, n
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hamming_emit(arms, ring, fixed_pix, yo, min_overlap, bits, out):
+    """Scores of row yo, 1 - mean Hamming distance / bits, from the ring's horizontal sums
+    and counts; NaN where the window's share of pixels with a match is below min_overlap."""
+    R = ring.shape[0]
+    m0, m1 = ring[yo % R, 0], ring[yo % R, 1]
+    a0, a1 = ring[(yo - 1) % R, 0], ring[(yo - 1) % R, 1]
+    b0, b1 = ring[(yo + 1) % R, 0], ring[(yo + 1) % R, 1]
+    up, down, tot = arms[2, yo], arms[3, yo], fixed_pix[yo, fixed_pix.shape[1] - 1]
+    one, zero = np.float32(1.0), np.float32(0.0)
+    inv = np.float32(1.0 / bits)
+    share, eps, nan = np.float32(min_overlap), np.float32(1e-6), np.float32(np.nan)
+    for x in range(out.size):
+        mu, md = np.float32(up[x] >= 1), np.float32(down[x] >= 1)
+        t = m0[x] + mu * a0[x] + md * b0[x]
+        n = m1[x] + mu * a1[x] + md * b1[x]
+        v = min(one, max(zero, one - t / max(n, one) * inv))
+        out[x] = v if n >= share * np.float32(tot[x]) - eps else nan
+
+
+@njit(cache=True, nogil=True)
+def hamming_rows(cl, cr, d, arms, fixed_pix, min_overlap, bits, out):
+    """Census scores of every pixel at disparity d (out: H x W) in a 3 x 3 cross window, one
+    pass per row. The sums are of whole numbers below 2^24, exact in float32 in any order,
+    so they equal the general path's."""
+    H, W = cl.shape
+    x0, x1 = max(0, d), min(W, W + d)
+    ring = np.zeros((3, 2, W), np.float32)
+    h = np.zeros(W, np.float32)
+    for y in range(H + 1):
+        if y < H:
+            _hamming_hrow(cl, cr, arms, y, d, x0, x1, h, ring[y % 3])
+        if y >= 1:
+            _hamming_emit(arms, ring, fixed_pix, y - 1, min_overlap, bits, out[y - 1])
