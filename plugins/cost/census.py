@@ -6,7 +6,7 @@ from numba import njit, prange
 from fusionstereo import Param, ParameterError, TermCost, grey, odd
 
 from . import kernels
-from .kernels import popcount64
+from .window3 import popcount64
 
 
 @njit(cache=True, nogil=True, parallel=True)

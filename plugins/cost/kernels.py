@@ -32,7 +32,7 @@ from fusionstereo.matching.support import (
     window_sums,
 )
 
-from .window3 import FAST, hamming_rows, moment_rows, moment_score, popcount64
+from .window3 import FAST, hamming_rows, hamming_terms_row, moment_rows, moment_score
 
 
 # -- the scores of one row or of the segments ----------------------------------------------
@@ -146,14 +146,6 @@ def difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow):
         return
     for x in range(x1 - x0):
         t[x] *= w
-
-
-@njit(cache=True, nogil=True, inline="always")
-def hamming_terms_row(cl, cr, y, d, x0, x1, trow):
-    """Hamming distance of census codes (H x W uint64)."""
-    a, b, t = cl[y, x0:x1], cr[y, x0 - d:x1 - d], trow[0, x0:x1]
-    for x in range(x1 - x0):
-        t[x] = np.float32(popcount64(a[x] ^ b[x]))
 
 
 # -- the sweep over rows, shared by every kernel --------------------------------------------

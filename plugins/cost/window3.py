@@ -182,14 +182,21 @@ def popcount64(v):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _hamming_hrow(cl, cr, arms, y, d, x0, x1, h, slot):
-    """slot[0, x] = sum over x's horizontal arm (within [x0, x1)) of the Hamming distances of
-    the census codes at row y, slot[1, x] = how many pixels that is; h: W float32 scratch."""
-    W = cl.shape[1]
-    a, b = cl[y, x0:x1], cr[y, x0 - d:x1 - d]
-    hv = h[x0:x1]
+def hamming_terms_row(cl, cr, y, d, x0, x1, trow):
+    """Hamming distance of census codes (H x W uint64)."""
+    a, b, t = cl[y, x0:x1], cr[y, x0 - d:x1 - d], trow[0, x0:x1]
     for x in range(x1 - x0):
-        hv[x] = np.float32(popcount64(a[x] ^ b[x]))
+        t[x] = np.float32(popcount64(a[x] ^ b[x]))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hamming_hrow(cl, cr, arms, y, d, x0, x1, trow, slot):
+    """slot[0, x] = sum over x's horizontal arm (within [x0, x1)) of the Hamming distances of
+    the census codes at row y, slot[1, x] = how many pixels that is; trow: 1 x W float32
+    scratch, zero outside [x0, x1)."""
+    W = cl.shape[1]
+    hamming_terms_row(cl, cr, y, d, x0, x1, trow)
+    h = trow[0]
     left, right = arms[0, y], arms[1, y]
     lo, hi = x0 + 1, x1 - 1
     if hi > lo:
@@ -242,9 +249,9 @@ def hamming_rows(cl, cr, d, arms, fixed_pix, min_overlap, bits, out):
     H, W = cl.shape
     x0, x1 = max(0, d), min(W, W + d)
     ring = np.zeros((3, 2, W), np.float32)
-    h = np.zeros(W, np.float32)
+    trow = np.zeros((1, W), np.float32)
     for y in range(H + 1):
         if y < H:
-            _hamming_hrow(cl, cr, arms, y, d, x0, x1, h, ring[y % 3])
+            _hamming_hrow(cl, cr, arms, y, d, x0, x1, trow, ring[y % 3])
         if y >= 1:
             _hamming_emit(arms, ring, fixed_pix, y - 1, min_overlap, bits, out[y - 1])
