@@ -32,7 +32,14 @@ from fusionstereo.matching.support import (
     window_sums,
 )
 
-from .window3 import FAST, hamming_rows, hamming_terms_row, moment_rows, moment_score
+from .window3 import (
+    FAST,
+    fraction_score,
+    hamming_rows,
+    hamming_terms_row,
+    moment_rows,
+    moment_score,
+)
 
 
 # -- the scores of one row or of the segments ----------------------------------------------
@@ -85,9 +92,8 @@ def mean_scores_row(var, fix, totals, c0, c1, min_overlap, kind, scale, out):
             out[m] = v if n >= share * np.float32(tot[m]) - eps else nan
     elif kind == 1:
         for m in range(M):
-            n = np.float32(cnt[m])
-            v = min(one, max(zero, one - np.float32(t[m]) / max(n, one) * inv))
-            out[m] = v if n >= share * np.float32(tot[m]) - eps else nan
+            out[m] = fraction_score(np.float32(t[m]), np.float32(cnt[m]), np.float32(tot[m]),
+                                    inv, share)
     else:
         for m in range(M):
             n = np.float32(cnt[m])

@@ -222,6 +222,17 @@ def _hamming_hrow(cl, cr, arms, y, d, x0, x1, trow, slot):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def fraction_score(t, n, total, inv, share):
+    """1 - (t / n) x inv clipped to [0, 1] (a window's mean distance over ``n`` pixels, as a
+    fraction of its largest, 1 / inv), NaN where n is below the ``share`` of ``total``; all
+    float32. The general path's census and rank scores (``mean_scores_row``, kind 1) and
+    census's one-pass path both go through it, so the two paths agree to the bit."""
+    one = np.float32(1.0)
+    v = min(one, max(np.float32(0.0), one - t / max(n, one) * inv))
+    return v if n >= share * total - np.float32(1e-6) else np.float32(np.nan)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _hamming_emit(arms, ring, fixed_pix, yo, min_overlap, bits, out):
     """Scores of row yo, 1 - mean Hamming distance / bits, from the ring's horizontal sums
     and counts; NaN where the window's share of pixels with a match is below min_overlap."""
@@ -230,15 +241,12 @@ def _hamming_emit(arms, ring, fixed_pix, yo, min_overlap, bits, out):
     a0, a1 = ring[(yo - 1) % R, 0], ring[(yo - 1) % R, 1]
     b0, b1 = ring[(yo + 1) % R, 0], ring[(yo + 1) % R, 1]
     up, down, tot = arms[2, yo], arms[3, yo], fixed_pix[yo, fixed_pix.shape[1] - 1]
-    one, zero = np.float32(1.0), np.float32(0.0)
-    inv = np.float32(1.0 / bits)
-    share, eps, nan = np.float32(min_overlap), np.float32(1e-6), np.float32(np.nan)
+    inv, share = np.float32(1.0 / bits), np.float32(min_overlap)
     for x in range(out.size):
         mu, md = np.float32(up[x] >= 1), np.float32(down[x] >= 1)
         t = m0[x] + mu * a0[x] + md * b0[x]
         n = m1[x] + mu * a1[x] + md * b1[x]
-        v = min(one, max(zero, one - t / max(n, one) * inv))
-        out[x] = v if n >= share * np.float32(tot[x]) - eps else nan
+        out[x] = fraction_score(t, n, np.float32(tot[x]), inv, share)
 
 
 @njit(cache=True, nogil=True)
