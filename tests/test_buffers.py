@@ -28,22 +28,40 @@ def test_a_volume_is_reused_only_once_nothing_refers_to_it():
     assert buffers.release() == 3 * n * 4 and buffers.held() == (0, 0)
 
 
-def test_a_new_size_lets_the_idle_volumes_go_and_huge_ones_are_not_kept(monkeypatch):
+def test_a_new_match_lets_the_last_ones_unclaimed_volumes_go_and_huge_ones_are_not_kept(
+        monkeypatch):
     buffers.release()
     small = empty_volume((10, 10), np.float64)
     assert small.shape == (10, 10) and buffers.held() == (0, 0)
     m = buffers.MIN_BYTES
+    buffers.begin_match()
     kept = empty_volume((m,), np.uint8)
     idle = [empty_volume((m,), np.uint8) for _ in range(2)]
     del idle
     assert buffers.held() == (m, 2 * m)
-    other = empty_volume((m + 1,), np.uint8)          # no idle block fits: they all go
-    assert buffers.held() == (2 * m + 1, 0)
+    other = empty_volume((m + 1,), np.uint8)          # a new size in the same match: kept
+    assert buffers.held() == (2 * m + 1, 2 * m)
+    del other
+    buffers.begin_match()
+    again = empty_volume((m,), np.uint8)              # claims one of the idle m blocks
+    assert buffers.held() == (2 * m, m + m + 1)
+    new = empty_volume((m + 2,), np.uint8)            # no idle block fits: the last match's
+    assert buffers.held() == (3 * m + 2, 0)           # unclaimed ones go, not this one's
+    del again
+    buffers.begin_match()
+    newer = empty_volume((m + 3,), np.uint8)          # again is the last match's, unclaimed
+    assert buffers.held() == (3 * m + 5, 0)
+    # beyond the cap the least recently handed out idle volumes go, whatever their match
+    del new
+    total = 4 * m + 5
+    monkeypatch.setattr(buffers, "CAP_FRACTION", (total + m) / buffers._cap() * buffers.CAP_FRACTION)
+    newest = empty_volume((2 * m,), np.uint8)         # new's m + 2 bytes must go to fit
+    assert buffers.held() == (m + (m + 3) + 2 * m, 0)
     monkeypatch.setattr(buffers, "MAX_BYTES", 3 * m)
     huge = empty_volume((4 * m,), np.uint8)           # beyond MAX_BYTES: a plain array
-    assert buffers.held() == (2 * m + 1, 0) and huge.size == 4 * m
-    del kept, other
-    assert buffers.release() == 2 * m + 1
+    assert buffers.held() == (4 * m + 3, 0) and huge.size == 4 * m
+    del kept, newer, newest
+    assert buffers.release() == 4 * m + 3
 
 
 def test_a_match_hands_its_volumes_back(registry):
@@ -66,7 +84,9 @@ def test_a_match_hands_its_volumes_back(registry):
     buffers.release()
 
 
-def test_in_strips_the_volumes_of_one_strip_serve_the_next(registry, monkeypatch):
+@pytest.mark.parametrize("rows", [25, 40])
+def test_in_strips_the_volumes_of_one_strip_serve_the_next_and_the_next_match(
+        registry, monkeypatch, rows):
     from fusionstereo.matching.cache import StageCache
     from fusionstereo.matching.pipeline import Pipeline
 
@@ -77,14 +97,20 @@ def test_in_strips_the_volumes_of_one_strip_serve_the_next(registry, monkeypatch
     monkeypatch.setattr(buffers, "MIN_BYTES", 1 << 16)
     buffers.release()
     before = buffers.counts()
-    strips = Pipeline(cfg, cache=StageCache(enabled=False), rows=25).run(pair)
+    strips = Pipeline(cfg, cache=StageCache(enabled=False), rows=rows).run(pair)
     assert np.array_equal(strips.values, whole.values, equal_nan=True)
     after = buffers.counts()
-    # six strips of 25 rows, the four inner ones with margins above and below: the second
-    # strip's census, zncc and fused volumes serve the three after it; the first and the
-    # last strips (one margin) make their own, as SGM makes its 8-bit costs and its sums
-    assert after["allocated"] - before["allocated"] == 1 + 3 + 3 + 3 + 1
-    assert after["reused"] - before["reused"] == 3 * 3
+    # 150 rows in strips of 25 (six) or of 40 (four, the last one overlapping the third):
+    # every strip is as tall as the others and is scored with margins as tall, so the
+    # first strip's census, zncc and fused volumes serve all the others; SGM makes its
+    # 8-bit costs and its sums
+    n = -(-150 // rows)
+    assert after["allocated"] - before["allocated"] == 1 + 3 + 1
+    assert after["reused"] - before["reused"] == 3 * (n - 1)
+    # the next match of that size finds every volume it needs, the sums among them
+    again = Pipeline(cfg, cache=StageCache(enabled=False), rows=rows).run(pair)
+    assert buffers.counts()["allocated"] == after["allocated"]
+    assert np.array_equal(again.values, whole.values, equal_nan=True)
     buffers.release()
 
 

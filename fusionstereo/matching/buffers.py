@@ -10,12 +10,18 @@ from an idle volume of the same size when there is one, as OpenCV's StereoSGBM k
 buffer between calls.
 
 A volume is idle when nothing but this module refers to it (its reference count), so an
-array a caller still holds, or a view of it, is never handed out twice. A request that no
-idle volume fits lets every idle one go before it allocates: the sizes of a match repeat
-from one match (or strip) to the next, and when they change the volumes of the old sizes
-are of no more use, so what is kept never exceeds what the last match held at once.
-Requests smaller than ``MIN_BYTES`` go to ``np.empty`` (the C library recycles those
-itself), and so do ones larger than ``MAX_BYTES``. ``release()`` lets the idle volumes go;
+array a caller still holds, or a view of it, is never handed out twice. The sizes of a match
+repeat from one match to the next, so the pool keeps what the current match has asked for:
+a match calls ``begin_match()``, and a request that no idle volume fits lets go the idle
+volumes that no request of this match has claimed (the last match's of other sizes, which
+are of no more use), never this match's own. A match in strips holds its strips' volumes
+while SGM holds its sums: kept apart, the next match finds both, where letting the strips'
+go when the sums were made (as every miss did before) unmapped the sums in turn at the next
+match's first strip, and 2.4 million pages were faulted in again every match at 6
+megapixels. What is kept is bounded by ``CAP_FRACTION`` of the physical memory: beyond it
+the least recently used idle volumes go whatever their match. Requests smaller than
+``MIN_BYTES`` go to ``np.empty`` (the C library recycles those itself), and so do ones
+larger than ``MAX_BYTES``. ``release()`` lets the idle volumes go;
 ``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off.
 """
 from __future__ import annotations
@@ -30,8 +36,11 @@ import numpy as np
 
 MIN_BYTES = 32 << 20
 MAX_BYTES = 4 << 30
+CAP_FRACTION = 0.5
 _lock = threading.Lock()
 _pool: list[np.ndarray] = []         # uint8 blocks, least recently handed out first
+_match: list[int] = []               # the match that last claimed each block of _pool
+_current = [0]
 _counts = {"allocated": 0, "reused": 0}
 _ENABLED = os.environ.get("FUSIONSTEREO_REUSE_BUFFERS", "1") != "0"
 
@@ -91,31 +100,55 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
             block = _pool[i]
             if block.nbytes == nbytes and _idle(block):
                 found = _pool.pop(i)
+                _match.pop(i)
                 _counts["reused"] += 1
                 break
             del block
         if found is None:
-            _evict()
+            _evict(before=_current[0])
+            cap = _cap()
+            if sum(b.nbytes for b in _pool) + nbytes > cap:
+                _evict(limit=cap - nbytes)
             # an anonymous mapping of its own, not np.empty: numpy asks the kernel for huge
             # pages for large arrays, and where free ones are scarce the kernel compacts
             # memory on first touch (8 s for 660 MB here, against 0.35 s in plain pages)
             found = np.frombuffer(_anonymous(nbytes), np.uint8)
             _counts["allocated"] += 1
         _pool.append(found)
+        _match.append(_current[0])
         return found.view(dtype).reshape(shape)
 
 
-def _evict() -> int:
-    """Drop every idle block; returns the bytes let go."""
-    freed = 0
-    for i in range(len(_pool) - 1, -1, -1):
+def _cap() -> float:
+    try:
+        return CAP_FRACTION * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):       # no sysconf (Windows)
+        return float(8 << 30)
+
+
+def begin_match() -> None:
+    """Start a match: the idle volumes that it does not claim may go when it needs new ones."""
+    with _lock:
+        _current[0] += 1
+
+
+def _evict(before: int | None = None, limit: float = 0.0) -> int:
+    """Drop idle blocks, least recently handed out first: those last claimed by a match
+    before ``before`` (all, if None) until the pool holds at most ``limit`` bytes. Returns
+    the bytes let go."""
+    freed, total = 0, sum(b.nbytes for b in _pool)
+    i = 0
+    while i < len(_pool) and total > limit:
         block = _pool[i]
-        if _idle(block):
+        if (before is None or _match[i] < before) and _idle(block):
             freed += block.nbytes
+            total -= block.nbytes
             del block
             _pool.pop(i)
+            _match.pop(i)
             continue
         del block
+        i += 1
     return freed
 
 

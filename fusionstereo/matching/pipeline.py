@@ -23,6 +23,7 @@ import numpy as np
 from ..plugin.errors import ParameterError
 from ..plugin.params import Param, did_you_mean, resolve
 from ..plugin.registry import Registry, get_registry, split_table
+from . import buffers
 from .cache import StageCache, default_cache, make_key
 from .types import DisparityMap, FuseContext, RefineContext, Scores, Segmentation, StereoPair, Support, array_key
 
@@ -152,7 +153,11 @@ class Pipeline:
         per_row = 4 * D * W * (len(self.costs) + 1)        # the costs' volumes and the fused one
         if self.rows is None and per_row * H <= self.volume_bytes:
             return None
-        rows = self.rows or max(1, self.volume_bytes // per_row - 2 * self.margin(support))
+        # strips of half the budget: the scratch pool keeps a strip's volumes for the next
+        # match while SGM holds its costs and sums (1 GB of strips beside 4.5 GB at 6
+        # megapixels and 256 disparities, where strips of the whole budget took the peak
+        # to 7.3 GB)
+        rows = self.rows or max(1, self.volume_bytes // (2 * per_row) - 2 * self.margin(support))
         return None if rows >= H else int(rows)
 
     def margin(self, support: Support) -> int:
@@ -161,13 +166,21 @@ class Pipeline:
     def strips(self, pair: StereoPair, support: Support, rows: int, timings: dict):
         """(y0, y1, fused inputs of rows y0..y1) over the pair: each strip scored on its rows
         and ``margin`` more above and below, so that it equals the whole pair's scores. The
-        time spent scoring and fusing is added to ``timings``."""
+        time spent scoring and fusing is added to ``timings``.
+
+        Every strip has the same size: ``rows`` rows (the last one overlaps the one before
+        it rather than being shorter), scored on ``rows + 2 margin`` rows (moved inward at
+        the top and the bottom of the pair, where the margin would leave it), so that one
+        strip's volumes serve all the others and the next match's strips too."""
         H = pair.shape[0]
         m = self.margin(support)
+        span = min(H, rows + 2 * m)
         for y0 in range(0, H, rows):
             t0 = time.perf_counter()
+            y0 = min(y0, max(0, H - rows))
             y1 = min(H, y0 + rows)
-            a, b = max(0, y0 - m), min(H, y1 + m)
+            a = min(max(0, y0 - m), H - span)
+            b = a + span
             seg = support.segmentation
             sub = Support(mode=support.mode, radius=support.radius, bounded=support.bounded,
                           min_overlap=support.min_overlap,
@@ -192,6 +205,7 @@ class Pipeline:
 
     def run(self, pair: StereoPair, refine: bool = True) -> DisparityMap:
         pair.validate()
+        buffers.begin_match()
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
 
