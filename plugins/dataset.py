@@ -1,12 +1,14 @@
 """Built-in datasets: Motorcycle (scikit-image), local Middlebury folders, synthetic scenes."""
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path
 
 import cv2
 import numpy as np
+from scipy import fft as sfft
 from skimage import data as skdata
 
 from fusionstereo import Dataset, InputError, Param, ParameterError, StereoPair, hookimpl
@@ -201,6 +203,33 @@ class Middlebury(Dataset):
         return None
 
 
+def _natural_texture(rng, h, w, contrast):
+    """Gaussian noise with the power spectrum of natural images, 1 / f^2 (as much contrast
+    in each octave, from the image's size down to the pixel: van der Schaaf and van Hateren,
+    Vision Research 1996), in [0.5 - contrast/2, 0.5 + contrast/2]. Resampled by a power of
+    two it keeps its statistics, so a scene drawn with it looks alike at every size."""
+    # in place throughout: at 6 megapixels each new array costs more in page faults than
+    # the arithmetic on it
+    spectrum = sfft.rfft2(rng.standard_normal((h, w), np.float32), workers=-1, overwrite_x=True)
+    spectrum *= _inverse_frequency(h, w)
+    t = sfft.irfft2(spectrum, s=(h, w), workers=-1, overwrite_x=True)
+    # the extremes of a Gaussian field of a few megapixels stray far: a 0.1 % tail clips
+    lo, hi = np.percentile(t[::7, ::7], (0.1, 99.9))
+    t -= lo
+    t *= contrast / max(float(hi - lo), 1e-6)
+    np.clip(t, 0.0, contrast, out=t)
+    t += 0.5 - contrast / 2
+    return t.astype(np.float32, copy=False)
+
+
+@functools.lru_cache(maxsize=2)
+def _inverse_frequency(h, w):
+    """1 / |f| over an h x w real FFT's half plane (cycles per pixel), 0 at f = 0."""
+    f = np.hypot(sfft.fftfreq(h)[:, None], sfft.rfftfreq(w)[None, :]).astype(np.float32)
+    f[0, 0] = np.inf                                      # no mean: it is set afterwards
+    return 1.0 / f
+
+
 def _texture(rng, h, w, contrast):
     """Band-limited noise in [0.5 - contrast/2, 0.5 + contrast/2]."""
     t = np.zeros((h, w), np.float32)
@@ -219,7 +248,10 @@ class Synthetic(Dataset):
     plane d = a x + b y + c (fronto-parallel unless ``slanted``) with its own texture. Both
     views are rendered from the same surfaces with a z-buffer, so occluded pixels exist and
     both ground truths are exact. ``integer=True`` gives integer fronto-parallel disparities
-    (an exact shift inside each object). Pair ids are ``seed-<n>``.
+    (an exact shift inside each object). ``texture='natural'`` draws the textures with the
+    power spectrum of natural images instead of a grain of a few pixels, so that the scene
+    drawn at twice the size is the same scene seen by a sharper camera. Pair ids are
+    ``seed-<n>``.
     """
 
     name = "synthetic"
@@ -232,6 +264,8 @@ class Synthetic(Dataset):
         "slanted": Param(bool, True, "objects and background may be slanted planes"),
         "integer": Param(bool, False, "integer fronto-parallel disparities only"),
         "contrast": Param(float, 0.8, "texture contrast in [0, 1]", min=0.0, max=1.0),
+        "texture": Param(str, "band", "'band': three octaves of noise, 1 to 7 pixels across; "
+                         "'natural': 1 / f^2 noise, alike at every size", choices=("band", "natural")),
         "seeds": Param(list, [0], "one pair per seed"),
         "color": Param(bool, True, "RGB views (else grey)"),
     }
@@ -271,7 +305,8 @@ class Synthetic(Dataset):
         pad = dmax + 4
         for layer in layers:
             chans = 3 if self.color else 1
-            layer["tex"] = [_texture(rng, H, W + 2 * pad, self.contrast) for _ in range(chans)]
+            draw = _natural_texture if self.texture == "natural" else _texture
+            layer["tex"] = [draw(rng, H, W + 2 * pad, self.contrast) for _ in range(chans)]
             if self.color:
                 tint = rng.uniform(0.6, 1.0, 3)
                 layer["tex"] = [t * tint[i] for i, t in enumerate(layer["tex"])]

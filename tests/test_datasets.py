@@ -138,3 +138,48 @@ def test_a_union_of_datasets_holds_every_members_pairs(registry, tmp_path):
         'responses.error = { metric = "bad-pixel", threshold = 1.0, goal = "minimize" }\n')
     with pytest.raises(Exception, match=str(tmp_path / "scene")):
         read_study(study, registry)       # an empty folder: named by its resolved path
+
+
+def _radial_slope(t, lo, hi):
+    """Slope of log power against log frequency (cycles per pixel), radially averaged."""
+    p = np.abs(np.fft.rfft2(t - t.mean())) ** 2
+    f = np.hypot(np.fft.fftfreq(t.shape[0])[:, None], np.fft.rfftfreq(t.shape[1])[None, :])
+    edges = np.geomspace(lo, hi, 9)
+    k = np.digitize(f.ravel(), edges)
+    mids, power = [], []
+    for i in range(1, len(edges)):
+        sel = k == i
+        mids.append(np.sqrt(edges[i - 1] * edges[i]))
+        power.append(p.ravel()[sel].mean())
+    return float(np.polyfit(np.log(mids), np.log(power), 1)[0])
+
+
+def test_natural_texture_has_the_spectrum_of_natural_images_at_every_size():
+    """1 / f^2 power (slope -2 in log-log) over both the coarse and the fine octaves, which
+    stays so when the texture is resampled; the band texture, whose grain is a few pixels,
+    is nearly white over the coarse ones."""
+    import cv2
+    from fusionstereo_plugins.dataset import _natural_texture, _texture
+    t = _natural_texture(np.random.default_rng(0), 512, 768, 0.8)
+    assert t.dtype == np.float32 and t.min() >= 0.1 - 1e-6 and t.max() <= 0.9 + 1e-6
+    coarse, fine = (1 / 256, 1 / 32), (1 / 32, 1 / 4)
+    for octaves in (coarse, fine):
+        assert abs(_radial_slope(t, *octaves) + 2.0) < 0.15
+        smaller = cv2.resize(t, (384, 256), interpolation=cv2.INTER_AREA)
+        assert abs(_radial_slope(smaller, *octaves) + 2.0) < 0.15
+    band = _texture(np.random.default_rng(0), 512, 768, 0.8)
+    assert _radial_slope(band, *coarse) > -1.0
+
+
+def test_synthetic_natural_texture_keeps_the_geometry(registry):
+    base = {"width": 96, "height": 72, "max_disparity": 10, "integer": True, "seeds": [3]}
+    band = registry.create("dataset", "synthetic", base).load()
+    nat = registry.create("dataset", "synthetic", {**base, "texture": "natural"}).load()
+    again = registry.create("dataset", "synthetic", {**base, "texture": "natural"}).load()
+    assert np.array_equal(nat.left, again.left)                      # seeded
+    assert np.array_equal(nat.gt, band.gt) and not np.array_equal(nat.left, band.left)
+    from fusionstereo.matching.metrics import occlusion_from_disparities
+    m = occlusion_from_disparities(nat.gt, nat.gt_right)
+    ys, xs = np.nonzero(m)
+    xr = (xs - nat.gt[ys, xs]).astype(int)
+    assert np.array_equal(nat.left[ys, xs], nat.right[ys, xr])       # still an exact shift
