@@ -1,6 +1,6 @@
 """How the default pipeline's time grows with the pair, and a 6-megapixel pair in memory.
 
-    python benchmarks/bench_scale.py [--skip-full] [--scene motorcycle|synthetic]
+    python benchmarks/bench_scale.py [--skip-full] [--scene motorcycle|natural|synthetic]
                                      # exit 1 if a target is missed
 
 Growth: one scene at five sizes, 585 x 395 to 1482 x 1000 pixels (Motorcycle's 741 x 500
@@ -11,19 +11,25 @@ an untimed one of the same size, as in a study) is fitted as a power of the quan
 work grows with: pixels x disparities for the stages that fill or read a cost volume (score,
 fuse, select), pixels for the others (segment, refiners). Target: exponent 1.0 +- 0.1.
 
-The scene (``--scene``): ``motorcycle`` (the default) is Motorcycle resampled (INTER_AREA
-down, INTER_LINEAR up), which smooths it as it grows: the share of pixels the left-right
-check leaves unknown, which the hole filler works on one by one, rises from 16 to 25 %, so
-the weighted median's growth measures the scene as well as the code. ``synthetic`` is the
-seeded dataset's textured planes rendered at each size, its texture's grain fixed in pixels
-and its objects' place and extent fixed in fractions of the image: that share stays at
-6.5 to 6.8 %, but SLIC's superpixels, which grow with the image over a grain that does not,
-break up at the larger sizes, and the count correction runs SLIC a second time there. The
-table prints the unknown share per size for either.
+The scene (``--scene``): ``natural`` (the default) is one picture, the seeded dataset's
+planes with ``texture='natural'`` (the power spectrum of natural images, which resampling
+leaves alike) drawn at the full size and resampled to each size with INTER_AREA, so that
+each size is the same scene through a coarser camera: the share of pixels the left-right
+check leaves unknown stays at 6.8 to 7.4 %. ``motorcycle`` is Motorcycle resampled
+(INTER_AREA down, INTER_LINEAR up): upsampling blurs it, the unknown share rises from 16 to
+25 %, and the hole filler, which works on the unknown pixels one by one, grows with it.
+``synthetic`` is the seeded dataset's band textures rendered at each size, their grain fixed
+in pixels. For each size the table prints the unknown share and SLIC's first count: where
+that misses the request by more than 10 %, the count correction runs SLIC a second time,
+and the segment stage takes twice as long (superpixels that grow over more octaves of
+texture break up into more fragments, which the connectivity pass merges away).
 
 Full size: the scene at 4 x (2964 x 2000 pixels, disparities 0..255) in a new process, its
 peak resident memory (target: at most 8 GB) and its time against the growth fit's
-prediction.
+prediction: the second of two matches of fresh pairs, timed as the growth fit's runs are (the
+first match of a process also pays for the first touch of every page of its 6 GB of scratch
+volumes, which on this virtual machine costs from 1 to 20 us a page, 1 to 30 s in all, as
+the host backs memory the guest had not used before; that time is printed too).
 """
 from __future__ import annotations
 
@@ -50,13 +56,19 @@ sys.path.insert(0, {here!r})
 from bench_scale import resampled, DEFAULT
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
-pair = resampled(4.0, scene={scene!r})
 Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene={scene!r}))   # load the kernels
-t = time.perf_counter()
-r = Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(pair)
-seconds = time.perf_counter() - t
+seconds = []
+r = None
+for bias in (100, 1):               # two fresh pairs: the first match, then the next one
+    r = None
+    pair = resampled(4.0, bias, scene={scene!r})
+    t = time.perf_counter()
+    r = Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(pair)
+    seconds.append(time.perf_counter() - t)
+    shape, disparities = pair.shape, pair.disparities
+    del pair
 print(json.dumps({{"seconds": seconds, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                  "shape": pair.shape, "disparities": pair.disparities,
+                  "shape": shape, "disparities": disparities,
                   "strip_rows": r.extras.get("strip_rows"),
                   "timings": r.timings}}))
 """
@@ -73,13 +85,23 @@ def _views(scene: str, scale: float):
     m = get_registry().create("dataset", "motorcycle").load("motorcycle")
     H, W = m.shape
     h, w, dmax = int(round(H * scale)), int(round(W * scale)), int(round(64 * scale)) - 1
+    if scene == "natural":
+        # one picture at the full size, resampled to each size as Motorcycle is
+        left, right, gt, _ = _natural_full()
+        f = w / left.shape[1]
+
+        def area(im):
+            return cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) if f != 1 else im.copy()
+
+        gt = cv2.resize(gt, (w, h), interpolation=cv2.INTER_NEAREST) * f
+        return area(left), area(right), gt.astype(np.float32), dmax
     if scene == "synthetic":
         # seed 1: none of the held-out scenes' (101 to 112)
         p = get_registry().create("dataset", "synthetic", {
             "width": w, "height": h, "max_disparity": dmax, "n_objects": 5, "seeds": [1]}).load()
         return p.left, p.right, p.gt, dmax
     if scene != "motorcycle":
-        raise SystemExit(f"--scene: 'synthetic' or 'motorcycle' expected, got {scene!r}")
+        raise SystemExit(f"--scene: 'motorcycle', 'natural' or 'synthetic' expected, got {scene!r}")
     mode = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
 
     def size(im):
@@ -88,6 +110,17 @@ def _views(scene: str, scale: float):
     gt = cv2.resize(np.nan_to_num(m.gt, nan=-1.0), (w, h), interpolation=cv2.INTER_NEAREST) * scale
     gt[gt < 0] = np.nan
     return size(m.left), size(m.right), gt.astype(np.float32), dmax
+
+
+@functools.lru_cache(maxsize=1)
+def _natural_full():
+    """The seeded dataset's planes with natural-image textures, drawn at 4 x Motorcycle's
+    size (2964 x 2000, disparities up to 255): some 20 s."""
+    H, W = 2000, 2964
+    p = get_registry().create("dataset", "synthetic", {
+        "width": W, "height": H, "max_disparity": 255, "n_objects": 5, "seeds": [1],
+        "texture": "natural"}).load()
+    return p.left, p.right, p.gt, 255
 
 
 def resampled(scale: float, bias: int = 0, scene: str = "motorcycle") -> StereoPair:
@@ -103,6 +136,16 @@ def unknown_share(pair: StereoPair) -> float:
     cfg = DEFAULT()
     cfg["refiners"] = [{"plugin": "lr-check"}]
     return float(np.isnan(Pipeline(cfg, cache=StageCache(enabled=False)).run(pair).values).mean())
+
+
+def slic_runs(pair: StereoPair) -> tuple[int, int]:
+    """(the first count of the default's SLIC, the runs it makes): a count more than 10 %
+    from the request is corrected by a second run."""
+    seg = DEFAULT()["segmenter"]
+    slic = get_registry().create("segmenter", seg["plugin"],
+                                 {k: v for k, v in seg.items() if k != "plugin"})
+    first = int(slic._run(pair.left, slic.n_segments).max()) + 1
+    return first, 1 + (abs(first - slic.n_segments) > 0.1 * slic.n_segments)
 
 
 def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
@@ -130,8 +173,8 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-full", action="store_true", help="growth only")
-    ap.add_argument("--scene", default="motorcycle", choices=("motorcycle", "synthetic"),
-                    help="the scene grown (default: motorcycle)")
+    ap.add_argument("--scene", default="natural", choices=("motorcycle", "natural", "synthetic"),
+                    help="the scene grown (default: natural)")
     args = ap.parse_args()
     scene = args.scene
     print(f"scene: {scene}")
@@ -142,9 +185,11 @@ def main() -> int:
         pair = resampled(s, scene=scene)
         n, d = pair.shape[0] * pair.shape[1], pair.disparities[1] - pair.disparities[0] + 1
         sizes.append((n, d))
+        first, runs = slic_runs(pair)
         print(f"scale {s:4.2f}: {pair.shape[1]} x {pair.shape[0]}, {d} disparities, "
               f"{sum(row.values()):.2f} s; unknown after the left-right check "
-              f"{100 * unknown_share(pair):.1f} %")
+              f"{100 * unknown_share(pair):.1f} %; SLIC's first count {first}, "
+              f"{runs} run{'s' if runs > 1 else ''}")
     stages = list(table[0])
     print("\nseconds per stage: " + ", ".join(stages))
     for s_, row in zip(SCALES, table):
@@ -184,11 +229,16 @@ def main() -> int:
         predicted += float(np.exp(icpt) * x ** slope)
     mem_ok = res["peak_mb"] <= 8 * 1024
     ok &= mem_ok
-    print(f"{W} x {H}, {D} disparities, strips of {res['strip_rows']} rows: {res['seconds']:.1f} s "
-          f"(the growth fit predicts {predicted:.1f} s: {res['seconds'] / predicted:.2f} x the line); "
+    first, nxt = res["seconds"]
+    print(f"{W} x {H}, {D} disparities, strips of {res['strip_rows']} rows; "
           f"peak memory {res['peak_mb'] / 1024:.2f} GB, target <= 8 GB: {'MET' if mem_ok else 'MISSED'}")
-    shares = {k: v for k, v in res["timings"].items()}
-    print("  stages: " + ", ".join(f"{k} {v:.1f} s" for k, v in shares.items()))
+    print(f"  the next match (a fresh pair, the scratch volumes of the first one reused, as the "
+          f"growth fit's runs are timed): {nxt:.1f} s; the growth fit predicts {predicted:.1f} s: "
+          f"{nxt / predicted:.2f} x the line")
+    print(f"  the first match of the process: {first:.1f} s ({first / predicted:.2f} x the line; "
+          f"the difference is the first touch of {res['peak_mb'] / 1024:.1f} GB of new memory)")
+    print("  stages of the next match: "
+          + ", ".join(f"{k} {v:.1f} s" for k, v in res["timings"].items()))
     print(f"\n{'all targets met' if ok else 'some target MISSED'}")
     return 0 if ok else 1
 
