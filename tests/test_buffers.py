@@ -51,17 +51,16 @@ def test_a_new_match_lets_the_last_ones_unclaimed_volumes_go_and_huge_ones_are_n
     buffers.begin_match()
     newer = empty_volume((m + 3,), np.uint8)          # again is the last match's, unclaimed
     assert buffers.held() == (3 * m + 5, 0)
-    # beyond the cap the least recently handed out idle volumes go, whatever their match
-    del new
-    total = 4 * m + 5
-    monkeypatch.setattr(buffers, "CAP_FRACTION", (total + m) / buffers._cap() * buffers.CAP_FRACTION)
-    newest = empty_volume((2 * m,), np.uint8)         # new's m + 2 bytes must go to fit
-    assert buffers.held() == (m + (m + 3) + 2 * m, 0)
+    # beyond the cap the least recently handed out idle volumes go, this match's too
+    del newer                                         # idle, claimed by this match
+    monkeypatch.setattr(buffers, "_cap", lambda: float(4 * m + 5))
+    newest = empty_volume((2 * m,), np.uint8)         # 5 m + 5 bytes would pass the cap
+    assert buffers.held() == (m + (m + 2) + 2 * m, 0)
     monkeypatch.setattr(buffers, "MAX_BYTES", 3 * m)
     huge = empty_volume((4 * m,), np.uint8)           # beyond MAX_BYTES: a plain array
-    assert buffers.held() == (4 * m + 3, 0) and huge.size == 4 * m
-    del kept, newer, newest
-    assert buffers.release() == 4 * m + 3
+    assert buffers.held() == (4 * m + 2, 0) and huge.size == 4 * m
+    del kept, new, newest
+    assert buffers.release() == 4 * m + 2
 
 
 def test_a_match_hands_its_volumes_back(registry):
