@@ -33,20 +33,27 @@ def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
                 continue
             x0, x1 = max(0, int(cx - step)), min(W, int(cx + step) + 1)
             l0, a0, b0 = centers[k, 0], centers[k, 1], centers[k, 2]
+            # the planes indexed in place, by unsigned indices (numba then drops the test
+            # for negative ones, which kept the loop from vectorising): views of each row,
+            # five per row of a window, cost about as much as the row's arithmetic in the
+            # small windows of small images
+            n = x1 - x0
+            ux0 = np.uint64(x0)
             for y in range(y0, y1):
                 dy = y - cy
-                drow, lrow = dist[y, x0:x1], labels[y, x0:x1]
-                lr, ar, br = L[y, x0:x1], A[y, x0:x1], B[y, x0:x1]
-                for i in range(x1 - x0):
-                    dl = lr[i] - l0
-                    da = ar[i] - a0
-                    db = br[i] - b0
+                uy = np.uint64(y)
+                for i in range(n):
+                    ux = ux0 + np.uint64(i)
+                    dl = L[uy, ux] - l0
+                    da = A[uy, ux] - a0
+                    db = B[uy, ux] - b0
                     dx = (x0 + i) - cx
                     dd = dl * dl + da * da + db * db + wsp * (dx * dx + dy * dy)
                     # selects, not a branch: the stores become masked vector stores
-                    better = (dd < drow[i]) | ((dd == drow[i]) & (k < lrow[i]))
-                    drow[i] = dd if better else drow[i]
-                    lrow[i] = k if better else lrow[i]
+                    od, ol = dist[uy, ux], labels[uy, ux]
+                    better = (dd < od) | ((dd == od) & (k < ol))
+                    dist[uy, ux] = dd if better else od
+                    labels[uy, ux] = k if better else ol
 
 
 @njit(cache=True, nogil=True, parallel=True)
