@@ -148,9 +148,9 @@ def _median_at(y, x, bins, colour, radius, stride, wcolour, wspace, dmin, hist, 
         # the weights, which a look at the bins alone tells (most windows, after a fit)
         uniform = True
         for yy in range(ylo, yhi, stride):
-            brow = bins[yy]
+            uy = np.uint64(yy)
             for xx in range(xlo, xhi, stride):
-                b = brow[xx]
+                b = bins[uy, np.uint64(xx)]
                 if b >= 0 and b != own:
                     uniform = False
                     break
@@ -163,14 +163,17 @@ def _median_at(y, x, bins, colour, radius, stride, wcolour, wspace, dmin, hist, 
     # does not grow with the disparity range
     lo, hi = hist.size, -1
     for yy in range(ylo, yhi, stride):
-        brow, crow = bins[yy], colour[yy]
-        srow = wspace[yy - y + radius]
+        # unsigned indices into the whole arrays: views of the rows, three per window row,
+        # and numba's test of every index for a negative value cost as much as the votes
+        uy, us = np.uint64(yy), np.uint64(yy - y + radius)
         for xx in range(xlo, xhi, stride):
-            b = brow[xx]
+            ux = np.uint64(xx)
+            b = bins[uy, ux]
             if b >= 0:
-                dist = (abs(c0 - np.int32(crow[xx, 0])) + abs(c1 - np.int32(crow[xx, 1]))
-                        + abs(c2 - np.int32(crow[xx, 2])))
-                w = wcolour[dist] * srow[xx - x + radius]
+                dist = (abs(c0 - np.int32(colour[uy, ux, 0]))
+                        + abs(c1 - np.int32(colour[uy, ux, 1]))
+                        + abs(c2 - np.int32(colour[uy, ux, 2])))
+                w = wcolour[dist] * wspace[us, np.uint64(xx - x + radius)]
                 hist[b] += w
                 total += w
                 lo = min(lo, b)
