@@ -163,8 +163,9 @@ def _median_at(y, x, bins, colour, radius, stride, wcolour, wspace, dmin, hist, 
     # does not grow with the disparity range
     lo, hi = hist.size, -1
     for yy in range(ylo, yhi, stride):
-        # unsigned indices into the whole arrays: views of the rows, three per window row,
-        # and numba's test of every index for a negative value cost as much as the votes
+        # unsigned indices into the whole arrays: three views per window row, and numba's
+        # test of each signed index for a negative value, cost half as much again as the
+        # votes themselves
         uy, us = np.uint64(yy), np.uint64(yy - y + radius)
         for xx in range(xlo, xhi, stride):
             ux = np.uint64(xx)

@@ -33,10 +33,9 @@ def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
                 continue
             x0, x1 = max(0, int(cx - step)), min(W, int(cx + step) + 1)
             l0, a0, b0 = centers[k, 0], centers[k, 1], centers[k, 2]
-            # the planes indexed in place, by unsigned indices (numba then drops the test
-            # for negative ones, which kept the loop from vectorising): views of each row,
-            # five per row of a window, cost about as much as the row's arithmetic in the
-            # small windows of small images
+            # the planes indexed in place instead of five views per window row (2 to 8 % of
+            # SLIC's time), by unsigned indices: numba tests a signed one for a negative
+            # value, which kept the loop from vectorising
             n = x1 - x0
             ux0 = np.uint64(x0)
             for y in range(y0, y1):
