@@ -58,7 +58,6 @@ from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
 Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene={scene!r}))   # load the kernels
 seconds = []
-r = None
 for bias in (100, 1):               # two fresh pairs: the first match, then the next one
     r = None
     pair = resampled(4.0, bias, scene={scene!r})
@@ -87,11 +86,11 @@ def _views(scene: str, scale: float):
     h, w, dmax = int(round(H * scale)), int(round(W * scale)), int(round(64 * scale)) - 1
     if scene == "natural":
         # one picture at the full size, resampled to each size as Motorcycle is
-        left, right, gt, _ = _natural_full()
+        left, right, gt = _natural_full()
         f = w / left.shape[1]
 
-        def area(im):
-            return cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) if f != 1 else im.copy()
+        def area(im):           # resampled() copies what it hands out
+            return cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) if f != 1 else im
 
         gt = cv2.resize(gt, (w, h), interpolation=cv2.INTER_NEAREST) * f
         return area(left), area(right), gt.astype(np.float32), dmax
@@ -120,7 +119,7 @@ def _natural_full():
     p = get_registry().create("dataset", "synthetic", {
         "width": W, "height": H, "max_disparity": 255, "n_objects": 5, "seeds": [1],
         "texture": "natural"}).load()
-    return p.left, p.right, p.gt, 255
+    return p.left, p.right, p.gt
 
 
 def resampled(scale: float, bias: int = 0, scene: str = "motorcycle") -> StereoPair:
@@ -139,13 +138,21 @@ def unknown_share(pair: StereoPair) -> float:
 
 
 def slic_runs(pair: StereoPair) -> tuple[int, int]:
-    """(the first count of the default's SLIC, the runs it makes): a count more than 10 %
-    from the request is corrected by a second run."""
+    """(the first count of the default's SLIC, the runs its count correction makes), seen
+    by watching the segmenter's own runs rather than by repeating its rule."""
     seg = DEFAULT()["segmenter"]
     slic = get_registry().create("segmenter", seg["plugin"],
                                  {k: v for k, v in seg.items() if k != "plugin"})
-    first = int(slic._run(pair.left, slic.n_segments).max()) + 1
-    return first, 1 + (abs(first - slic.n_segments) > 0.1 * slic.n_segments)
+    counts, run = [], slic._run
+
+    def counted(image, n):
+        labels = run(image, n)
+        counts.append(int(labels.max()) + 1)
+        return labels
+
+    slic._run = counted
+    slic.labels(pair.left)
+    return counts[0], len(counts)
 
 
 def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
