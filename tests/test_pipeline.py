@@ -170,6 +170,38 @@ def _textbook_path_sums(C, p1, p2, offsets):
     return S
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_sgm_padded_disparities_change_no_result(seed, monkeypatch):
+    """The selector holds its costs at a padded count of disparities (so that its loops have
+    no scalar remainder): its left and right disparities equal those of the costs held at
+    the real count, with undefined pixels (every cost COST_SCALE: where the padded entries
+    come nearest to the real ones) and a cheap last disparity next to the padding."""
+    from fusionstereo_plugins.selector import sgm
+    rng = np.random.default_rng(seed)
+    H, W = int(rng.integers(3, 12)), int(rng.integers(3, 15))
+    n = (3, 7, 12, 19, 29, 45)[seed]
+    sim = rng.random((n, H, W)).astype(np.float32)
+    sim[:, rng.random((H, W)) < 0.3] = np.nan
+    sim[-1][rng.random((H, W)) < 0.3] = 1.0
+    ds = np.arange(n) - 2
+    params = [{}, {"p1": 0.0, "p2": 0.0, "paths": 4}, {"p1": 0.2, "p2": 0.2, "right": "diagonal"},
+              {"p1": 0.1, "p2": 1.0, "subpixel": True}, {"uniqueness": 10.0},
+              {"uniqueness": 30.0, "right": "diagonal"}][seed]
+    assert sgm.padded(n) > n
+    got = sgm.SGM(**params).select({"s": sim}, ds)
+    monkeypatch.setattr(sgm, "padded", lambda k: k)
+    want = sgm.SGM(**params).select({"s": sim}, ds)
+    assert np.array_equal(got[0], want[0], equal_nan=True)
+    assert np.array_equal(got[1]["right"], want[1]["right"], equal_nan=True)
+
+
+def test_sgm_padding_rule():
+    from fusionstereo_plugins.selector.sgm import padded
+    # whole vectors kept; a remainder of 1 or 2 kept; 3 or more rounded up to 16
+    assert [padded(k) for k in (16, 17, 18, 19, 51, 64, 66, 75, 79, 256)] == \
+        [16, 17, 18, 32, 64, 64, 66, 80, 80, 256]
+
+
 @pytest.mark.parametrize("paths", [4, 8])
 def test_sgm_path_sums_and_winners_equal_the_textbook_recurrence(paths):
     from fusionstereo_plugins.selector.sgm import path_sums, penalties, winners

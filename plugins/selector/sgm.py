@@ -20,17 +20,36 @@ from .wta import best_of
 
 COST_SCALE = 255           # the cost of similarity 0 (and of an undefined score)
 PAD = np.int16(30000)      # pads the path costs beyond the disparity range (they stay < 400)
+LANES = 16                 # int16 entries in a 256-bit vector register
+
+
+def padded(n: int) -> int:
+    """The disparities held per pixel for ``n``: the next multiple of LANES unless ``n`` is
+    0 to 2 past one. The loops over disparities then have no scalar remainder, which at 51
+    or 63 disparities took as long as the vector part (1.0 ns a cell against 0.55 at 64):
+    SGM with padding takes 0.6 to 0.9 of the time without, 40 to 130 disparities, where the
+    remainder is 3 or more, and 1.0 to 1.24 where it is 1 or 2.
+
+    The entries beyond ``n`` are disparities that cost COST_SCALE, the most a cost can be,
+    at every pixel, and they change no path cost of a real one: along a path, an entry
+    whose cost is never below its neighbour's keeps a path cost never below its
+    neighbour's (by induction over the steps: it starts at C and each step adds the same or
+    a larger minimum), so it never wins the neighbour's min(p[d +- 1] + p1) nor lowers
+    min(p). Only the real entries are read from the sums."""
+    r = n % LANES
+    return n if r < 3 else n + LANES - r
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def quantise_costs(sim, scale, out):
-    """sim (D x H x W float32, NaN undefined) -> out (H x W x D uint8) costs; returns the
-    H x W mask of pixels with at least one defined score.
+    """sim (D x H x W float32, NaN undefined) -> out (H x W x Dp uint8, Dp >= D) costs,
+    COST_SCALE beyond D; returns the H x W mask of pixels with at least one defined score.
 
     A row is quantised plane by plane into a D x W tile (contiguous, so it vectorises), then
     transposed in blocks of columns that stay in the first-level cache: writing the H x W x D
     layout straight from the D x H x W one strides by D on every store (three times slower)."""
     D, H, W = sim.shape
+    Dp = out.shape[2]
     defined = np.zeros((H, W), np.bool_)
     BLOCK = 32
     for y in prange(H):
@@ -51,6 +70,8 @@ def quantise_costs(sim, scale, out):
                 o = row[x]
                 for d in range(D):
                     o[d] = tile[d, x]
+                for d in range(D, Dp):
+                    o[d] = np.uint8(scale)
     return defined
 
 
@@ -143,8 +164,10 @@ def winners(S, ds, defined, ratio, diagonal):
     defined or where the best sum does not beat every sum more than one disparity away by
     ``ratio`` (best * (1 + ratio) < second best, as OpenCV's uniquenessRatio; 0: no test);
     the winner's sum and its neighbours' (3 x H x W, for sub-pixel refinement); with
-    ``diagonal``, right disparities argmin_d S(x + d, d) (Hirschmueller's section 3.4)."""
-    H, W, D = S.shape
+    ``diagonal``, right disparities argmin_d S(x + d, d) (Hirschmueller's section 3.4).
+    S: H x W x Dp, its first ds.size entries read."""
+    H, W = S.shape[:2]
+    D = ds.size
     left = np.full((H, W), np.nan, np.float32)
     right = np.full((H, W), np.nan, np.float32)
     around = np.full((3, H, W), np.nan, np.float32)
@@ -190,8 +213,10 @@ def winners(S, ds, defined, ratio, diagonal):
 @njit(cache=True, nogil=True, parallel=True)
 def shear_to_right(C, ds, scale):
     """Turn the left view's costs into the right view's, in place: right pixel x at disparity
-    d is left pixel x + d (cost ``scale`` where that falls outside the image)."""
-    H, W, D = C.shape
+    d is left pixel x + d (cost ``scale`` where that falls outside the image); entries
+    beyond ds.size are left as they are."""
+    H, W = C.shape[:2]
+    D = ds.size
     for y in prange(H):
         row = C[y].copy()
         out = C[y]
@@ -224,7 +249,8 @@ def right_winners(SR, ds, width):
     """Right-view disparities argmin_d SR(x, d) (ties: the smaller disparity), over the d whose
     left pixel x + d exists: ds increases, so they are one run [lo, hi) of entries, and the
     minimum is found over it without a test per entry (which stops the loop vectorising)."""
-    H, W, D = SR.shape
+    H, W = SR.shape[:2]
+    D = ds.size
     out = np.full((H, W), np.nan, np.float32)
     for y in prange(H):
         for x in range(W):
@@ -301,7 +327,7 @@ class SGM(Selector):
         8-bit costs of the whole pair are held, never its float volume."""
         ds = np.asarray(disparities, np.int64)
         H, W = shape
-        C = empty_volume((H, W, ds.size), np.uint8)
+        C = empty_volume((H, W, padded(ds.size)), np.uint8)
         defined = np.empty((H, W), np.bool_)
         for y0, y1, inputs in strips:
             v = np.ascontiguousarray(self._input(inputs), np.float32)
