@@ -173,10 +173,12 @@ def pyplot():
     return plt
 
 
-def save_figure(fig, path, dpi: int = 110) -> str:
-    """Write a matplotlib figure as PNG (atomically) and close it."""
+def save_figure(fig, path, dpi: int = 110, crop: bool = True) -> str:
+    """Write a matplotlib figure as PNG (atomically) and close it; ``crop`` trims the margins
+    to the drawn content, which costs a second layout of every text (a third of a figure's
+    time): figures laid out by ``tight_layout`` already fill their canvas."""
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight" if crop else None)
     pyplot().close(fig)
     return str(path)
 

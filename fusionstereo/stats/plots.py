@@ -8,9 +8,12 @@ import numpy as np
 from ..matching.io import pyplot, save_figure
 
 
-def _save(fig, path):
-    fig.tight_layout()
-    return save_figure(fig, path)
+def _save(fig, path, crop=False):
+    """tight_layout, then the PNG as laid out (or cropped: the 3-D axes, which tight_layout
+    leaves inside wide margins)."""
+    if not crop:
+        fig.tight_layout()
+    return save_figure(fig, path, crop=crop)
 
 
 def main_effects(runs, factors, column, ylabel, path, title):
@@ -89,7 +92,7 @@ def contour_surface(model, factors, i, j, path_contour, path_surface, fixed_code
     ax.set_ylabel(factors[j].name)
     ax.set_zlabel(model.response)
     ax.set_title(f"{model.response}: surface")
-    out2 = _save(fig, path_surface)
+    out2 = _save(fig, path_surface, crop=True)
     return out1, out2
 
 
@@ -233,7 +236,8 @@ def main_effects_overlay(data, factors, responses, path, title):
     axes[0][0].set_ylabel("mean")
     axes[0][-1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.suptitle(title)
-    return _save(fig, path)
+    fig.tight_layout()
+    return _save(fig, path, crop=True)          # the legend stands outside the panels
 
 
 def desirability_bars(ds: dict, D: float, predicted: dict, path):
