@@ -9,7 +9,12 @@ disparities), so pixels x disparities spans 16 x; each stage's time (the least o
 on fresh pairs, the sizes taken in turn in each round, the stage cache off, each run after
 an untimed one of the same size, as in a study) is fitted as a power of the quantity its
 work grows with: pixels x disparities for the stages that fill or read a cost volume (score,
-fuse, select), pixels for the others (segment, refiners). Target: exponent 1.0 +- 0.1.
+fuse, select), pixels for the others (refiners), pixels per SLIC run for segment (where
+SLIC's first count misses the request by more than 10 %, which the picture decides and not
+its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1. With
+two threads the volume stages grow more slowly than their work (0.85 to 0.95 here), as the
+second core's share rises with the size on this memory-bound machine; NUMBA_NUM_THREADS=1
+fits the work alone.
 
 The scene (``--scene``): ``natural`` (the default) is one picture, the seeded dataset's
 planes with ``texture='natural'`` (the power spectrum of natural images, which resampling
@@ -41,6 +46,7 @@ import sys
 import time
 
 import cv2
+import numba
 import numpy as np
 
 from fusionstereo import get_registry
@@ -53,7 +59,7 @@ VOLUME_STAGES = ("score", "fuse", "select")
 FULL = """
 import json, resource, sys, time
 sys.path.insert(0, {here!r})
-from bench_scale import resampled, DEFAULT
+from bench_scale import resampled, slic_runs, DEFAULT
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
 Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene={scene!r}))   # load the kernels
@@ -66,7 +72,9 @@ for bias in (100, 1):               # two fresh pairs: the first match, then the
     seconds.append(time.perf_counter() - t)
     shape, disparities = pair.shape, pair.disparities
     del pair
-print(json.dumps({{"seconds": seconds, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+runs = slic_runs(resampled(4.0, scene={scene!r}))[1]       # after the peak is read
+print(json.dumps({{"seconds": seconds, "peak_mb": peak, "slic_runs": runs,
                   "shape": shape, "disparities": disparities,
                   "strip_rows": r.extras.get("strip_rows"),
                   "timings": r.timings}}))
@@ -186,13 +194,16 @@ def main() -> int:
     scene = args.scene
     print(f"scene: {scene}")
     Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene=scene))   # load kernels
-    sizes = []
+    print(f"threads: {numba.get_num_threads()} (NUMBA_NUM_THREADS=1 fits the work alone, free of "
+          "the second core's share, which grows with the size)")
+    sizes, slic_counts = [], []
     table = stage_times(SCALES, scene)
     for s, row in zip(SCALES, table):
         pair = resampled(s, scene=scene)
         n, d = pair.shape[0] * pair.shape[1], pair.disparities[1] - pair.disparities[0] + 1
         sizes.append((n, d))
         first, runs = slic_runs(pair)
+        slic_counts.append(runs)
         print(f"scale {s:4.2f}: {pair.shape[1]} x {pair.shape[0]}, {d} disparities, "
               f"{sum(row.values()):.2f} s; unknown after the left-right check "
               f"{100 * unknown_share(pair):.1f} %; SLIC's first count {first}, "
@@ -206,14 +217,24 @@ def main() -> int:
     print(f"\npixels x disparities span {nd.max() / nd.min():.1f} x; pixels {n.max() / n.min():.1f} x\n")
     print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on the measure its work grows with)")
     ok, fits = True, {}
-    for stage in table[0]:
-        t = np.array([row[stage] for row in table])
+    rows = [(stage, np.array([row[stage] for row in table])) for stage in table[0]]
+    if "segment" in table[0]:
+        # the count correction's second run is decided by the picture, not by its size: the
+        # stage's work is pixels x SLIC's runs, and its growth is judged on the time per run
+        i = [k for k, _ in rows].index("segment")
+        t = rows[i][1]
+        if len(set(slic_counts)) > 1:
+            e_raw = float(np.polyfit(np.log(n), np.log(t), 1)[0])
+            print(f"{'segment, the whole stage':28s} {'':18s} {e_raw:10.2f}   not judged: SLIC "
+                  f"runs {', '.join(map(str, slic_counts))} times at the five sizes")
+        rows[i] = ("segment per SLIC run", t / np.array(slic_counts, float))
+    for stage, t in rows:
         e_nd = float(np.polyfit(np.log(nd), np.log(t), 1)[0])
         e_n = float(np.polyfit(np.log(n), np.log(t), 1)[0])
         volume = stage in VOLUME_STAGES
         e = e_nd if volume else e_n
         x = nd if volume else n
-        fits[stage] = (volume, np.polyfit(np.log(x), np.log(t), 1))
+        fits[stage.split(" per ")[0]] = (volume, np.polyfit(np.log(x), np.log(t), 1))
         met = abs(e - 1.0) <= 0.1
         ok &= met
         print(f"{stage:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
@@ -233,11 +254,13 @@ def main() -> int:
     predicted = 0.0
     for stage, (volume, (slope, icpt)) in fits.items():
         x = H * W * D if volume else H * W
-        predicted += float(np.exp(icpt) * x ** slope)
+        runs = res["slic_runs"] if stage == "segment" else 1
+        predicted += runs * float(np.exp(icpt) * x ** slope)
     mem_ok = res["peak_mb"] <= 8 * 1024
     ok &= mem_ok
     first, nxt = res["seconds"]
-    print(f"{W} x {H}, {D} disparities, strips of {res['strip_rows']} rows; "
+    print(f"{W} x {H}, {D} disparities, strips of {res['strip_rows']} rows, SLIC "
+          f"{res['slic_runs']} run{'s' if res['slic_runs'] > 1 else ''}; "
           f"peak memory {res['peak_mb'] / 1024:.2f} GB, target <= 8 GB: {'MET' if mem_ok else 'MISSED'}")
     print(f"  the next match (a fresh pair, the scratch volumes of the first one reused, as the "
           f"growth fit's runs are timed): {nxt:.1f} s; the growth fit predicts {predicted:.1f} s: "
