@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 
 from fusionstereo import Executor, FusionStereoError, Param, hookimpl
 from fusionstereo.matching.threads import available_cores
@@ -27,7 +28,10 @@ class Processes(Executor):
     """A pool of worker processes on this machine (default: one per core).
 
     Workers start from a fork server that has imported the framework once, so they neither
-    re-import the scientific stack per task nor inherit the parent's threads.
+    re-import the scientific stack per task nor inherit the parent's threads. The pool is
+    kept from one ``submit_all`` to the next until ``close()``: a new worker spends seconds
+    loading the compiled kernels and touching its first volumes before its first match
+    (5 s of the paper study's 12 validation runs went to that).
     """
 
     name = "processes"
@@ -43,19 +47,32 @@ class Processes(Executor):
     def n_workers(self):
         return self.params["workers"] or available_cores()
 
+    _pool = None
+
     def submit_all(self, fn, tasks):
-        ctx = multiprocessing.get_context(self.start)
-        if self.start == "forkserver":
-            ctx.set_forkserver_preload(["fusionstereo.study.worker", "fusionstereo.plugin.registry"])
-        with ProcessPoolExecutor(self.n_workers, mp_context=ctx) as pool:
-            futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
-            try:
-                for fut in as_completed(futures):
-                    exc = fut.exception()
-                    yield futures[fut], exc if exc is not None else fut.result()
-            finally:
-                for fut in futures:
-                    fut.cancel()
+        if self._pool is None:
+            ctx = multiprocessing.get_context(self.start)
+            if self.start == "forkserver":
+                ctx.set_forkserver_preload(["fusionstereo.study.worker",
+                                            "fusionstereo.plugin.registry"])
+            self._pool = ProcessPoolExecutor(self.n_workers, mp_context=ctx)
+        futures = {self._pool.submit(fn, t): i for i, t in enumerate(tasks)}
+        broken = False
+        try:
+            for fut in as_completed(futures):
+                exc = fut.exception()
+                broken |= isinstance(exc, BrokenProcessPool)
+                yield futures[fut], exc if exc is not None else fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+            if broken:          # a worker died: the pool takes no more tasks
+                self.close()
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
 
 class Dask(Executor):

@@ -161,6 +161,30 @@ def test_processes_and_dask_give_the_serial_numbers(finished, tmp_path):
         pd.testing.assert_series_equal(serial["bad1"], other["bad1"])
 
 
+def test_processes_executor_keeps_its_workers_between_calls_until_closed():
+    """The design runs and then the validation runs of a study go to the same workers (a new
+    one spends seconds loading kernels); a worker that dies breaks only its own call, and
+    close() lets the workers go."""
+    from fusionstereo import get_registry
+
+    ex = get_registry().create("executor", "processes", {"workers": 2})
+    try:
+        assert sorted(r for _, r in ex.submit_all(abs, [-1, -2, -3])) == [1, 2, 3]
+        pool = ex._pool
+        pids = set(pool._processes)
+        assert sorted(r for _, r in ex.submit_all(abs, [-4])) == [4]
+        assert ex._pool is pool and set(pool._processes) == pids
+        # os._exit kills the worker that takes the task: the call reports the loss for its
+        # tasks, and the next call starts new workers
+        lost = list(ex.submit_all(os._exit, [3]))
+        assert len(lost) == 1 and isinstance(lost[0][1], BaseException)
+        assert ex._pool is None
+        assert [r for _, r in ex.submit_all(abs, [-5])] == [5]
+    finally:
+        ex.close()
+    assert ex._pool is None
+
+
 def test_stage_cache_scores_once_for_runs_that_differ_downstream(tmp_path):
     from fusionstereo.study import worker
     text = SMALL.replace('conditions = ["11-11", "11-20"]', 'conditions = ["11-11"]')

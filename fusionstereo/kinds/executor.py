@@ -5,6 +5,9 @@
 lost connection), which the runner records against every run of that task.
 ``n_workers`` says how many tasks run at once: each task then runs with the machine's cores
 divided among them (``fusionstereo.matching.threads``), never cores x cores threads.
+``close()`` is called once the study's last tasks are done: an executor may keep its workers
+between ``submit_all`` calls (a study's design runs, then its validation runs) and let them
+go there.
 
 Import from the package root: ``from fusionstereo import Executor``.
 """
@@ -24,3 +27,6 @@ class Executor(Plugin):
 
     def submit_all(self, fn: Callable, tasks: list) -> Iterator[tuple[int, object]]:
         raise NotImplementedError
+
+    def close(self) -> None:
+        """Let go of the workers kept between ``submit_all`` calls (none by default)."""

@@ -328,6 +328,7 @@ def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
             with phase("report", quiet):
                 summary.report = write_report(state, out, reg, summary)
     finally:
+        ex.close()
         store.close()
     if cache and (out / "cache").is_dir():
         shutil.rmtree(out / "cache", ignore_errors=True)   # scratch for the workers of one invocation
