@@ -42,12 +42,11 @@ class Processes(Executor):
         "start": Param(str, "forkserver", "how workers start: forkserver, spawn or fork",
                        choices=("forkserver", "spawn", "fork")),
     }
+    _pool = None            # kept between submit_all calls, until close()
 
     @property
     def n_workers(self):
         return self.params["workers"] or available_cores()
-
-    _pool = None
 
     def submit_all(self, fn, tasks):
         if self._pool is None:

@@ -9,10 +9,9 @@ from ..matching.io import pyplot, save_figure
 
 
 def _save(fig, path, crop=False):
-    """tight_layout, then the PNG as laid out (or cropped: the 3-D axes, which tight_layout
-    leaves inside wide margins)."""
-    if not crop:
-        fig.tight_layout()
+    """tight_layout, then the PNG as laid out, or cropped to what is drawn where that
+    stands outside the layout (3-D axes' margins, a legend beside the panels)."""
+    fig.tight_layout()
     return save_figure(fig, path, crop=crop)
 
 
@@ -236,8 +235,7 @@ def main_effects_overlay(data, factors, responses, path, title):
     axes[0][0].set_ylabel("mean")
     axes[0][-1].legend(fontsize=8, loc="center left", bbox_to_anchor=(1.02, 0.5))
     fig.suptitle(title)
-    fig.tight_layout()
-    return _save(fig, path, crop=True)          # the legend stands outside the panels
+    return _save(fig, path, crop=True)
 
 
 def desirability_bars(ds: dict, D: float, predicted: dict, path):
