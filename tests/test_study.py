@@ -161,6 +161,16 @@ def test_processes_and_dask_give_the_serial_numbers(finished, tmp_path):
         pd.testing.assert_series_equal(serial["bad1"], other["bad1"])
 
 
+def test_a_new_installation_is_told_that_its_first_runs_compile_the_kernels(tmp_path):
+    from fusionstereo.study.runner import kernels_compiled
+    assert kernels_compiled(tmp_path) is False
+    (tmp_path / "cost" / "__pycache__").mkdir(parents=True)
+    (tmp_path / "cost" / "__pycache__" / "kernels.census-12.py311.pyc").write_bytes(b"")
+    assert kernels_compiled(tmp_path) is False       # bytecode is not a compiled kernel
+    (tmp_path / "cost" / "__pycache__" / "kernels.census-12.py311.nbi").write_bytes(b"")
+    assert kernels_compiled(tmp_path) is True
+
+
 def test_processes_executor_keeps_its_workers_between_calls_until_closed():
     """The design runs and then the validation runs of a study go to the same workers (a new
     one spends seconds loading kernels); a worker that dies breaks only its own call, and

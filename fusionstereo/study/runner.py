@@ -41,6 +41,24 @@ def _note(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
+def kernels_compiled(root: Path | None = None) -> bool | None:
+    """Whether numba's cache holds compiled kernels of the built-in plugins (those below
+    ``root``, default the installed ``fusionstereo_plugins``): False on a new installation,
+    whose first runs compile them; None where the cache lives elsewhere (NUMBA_CACHE_DIR, a
+    read-only installation) and this cannot tell."""
+    if root is None:
+        if os.environ.get("NUMBA_CACHE_DIR"):
+            return None
+        try:
+            import fusionstereo_plugins
+        except ImportError:
+            return None
+        root = Path(fusionstereo_plugins.__file__).parent
+    if not os.access(root, os.W_OK):
+        return None
+    return any(root.rglob("__pycache__/*.nbi"))
+
+
 @dataclass
 class Summary:
     out: Path
@@ -159,6 +177,10 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     tasks = _tasks(state.study, pending, cache, threads)
     maps = out / "maps"
     maps.mkdir(parents=True, exist_ok=True)
+    if not quiet and kernels_compiled() is False:
+        # the workers compile before their first run: minutes without a step of the bar
+        _note(f"{label.strip()}: the first runs of this installation compile its numba kernels "
+              "into the cache, once (1 to 4 minutes on two cores)")
     bar = Progress(sum(len(t["runs"]) for t in tasks), label, quiet)
     try:
         for i, result in executor.submit_all(run_group, tasks):
