@@ -163,12 +163,17 @@ def test_processes_and_dask_give_the_serial_numbers(finished, tmp_path):
 
 def test_a_new_installation_is_told_that_its_first_runs_compile_the_kernels(tmp_path):
     from fusionstereo.study.runner import kernels_compiled
-    assert kernels_compiled(tmp_path) is False
-    (tmp_path / "cost" / "__pycache__").mkdir(parents=True)
-    (tmp_path / "cost" / "__pycache__" / "kernels.census-12.py311.pyc").write_bytes(b"")
-    assert kernels_compiled(tmp_path) is False       # bytecode is not a compiled kernel
-    (tmp_path / "cost" / "__pycache__" / "kernels.census-12.py311.nbi").write_bytes(b"")
-    assert kernels_compiled(tmp_path) is True
+    a, b = tmp_path / "a", tmp_path / "b"
+    (b / "cost" / "__pycache__").mkdir(parents=True)
+    a.mkdir()
+    assert kernels_compiled([a, b]) is False
+    (b / "cost" / "__pycache__" / "kernels.census-12.py311.pyc").write_bytes(b"")
+    assert kernels_compiled([a, b]) is False         # bytecode is not a compiled kernel
+    (b / "cost" / "__pycache__" / "kernels.census-12.py311.nbi").write_bytes(b"")
+    assert kernels_compiled([a, b]) is True
+    assert kernels_compiled([]) is None
+    # the registered plugins' packages: this checkout's, writable here
+    assert kernels_compiled() in (True, False)
 
 
 def test_processes_executor_keeps_its_workers_between_calls_until_closed():

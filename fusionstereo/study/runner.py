@@ -41,22 +41,21 @@ def _note(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def kernels_compiled(root: Path | None = None) -> bool | None:
-    """Whether numba's cache holds compiled kernels of the built-in plugins (those below
-    ``root``, default the installed ``fusionstereo_plugins``): False on a new installation,
-    whose first runs compile them; None where the cache lives elsewhere (NUMBA_CACHE_DIR, a
-    read-only installation) and this cannot tell."""
-    if root is None:
+def kernels_compiled(roots: list[Path] | None = None) -> bool | None:
+    """Whether numba's cache holds compiled kernels of the plugins below ``roots`` (default:
+    the top-level packages of every registered plugin): False on a new installation, whose
+    first runs compile them; None where the cache lives elsewhere (NUMBA_CACHE_DIR, read-only
+    packages) and this cannot tell."""
+    if roots is None:
         if os.environ.get("NUMBA_CACHE_DIR"):
             return None
-        try:
-            import fusionstereo_plugins
-        except ImportError:
-            return None
-        root = Path(fusionstereo_plugins.__file__).parent
-    if not os.access(root, os.W_OK):
+        tops = {info.module.partition(".")[0] for info in get_registry().all()}
+        roots = [Path(sys.modules[t].__file__).parent for t in sorted(tops)
+                 if getattr(sys.modules.get(t), "__file__", None)]
+    roots = [r for r in roots if os.access(r, os.W_OK)]
+    if not roots:
         return None
-    return any(root.rglob("__pycache__/*.nbi"))
+    return any(any(r.rglob("__pycache__/*.nbi")) for r in roots)
 
 
 @dataclass
