@@ -12,7 +12,7 @@ work grows with: pixels x disparities for the stages that fill or read a cost vo
 fuse, select), pixels for the others (refiners), pixels per SLIC run for segment (where
 SLIC's first count misses the request by more than 10 %, which the picture decides and not
 its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1. With
-two threads the volume stages grow more slowly than their work (0.85 to 0.95 here), as the
+two threads the volume stages grow more slowly than their work (0.82 to 0.94 here), as the
 second core's share rises with the size on this memory-bound machine; NUMBA_NUM_THREADS=1
 fits the work alone.
 
@@ -217,27 +217,26 @@ def main() -> int:
     print(f"\npixels x disparities span {nd.max() / nd.min():.1f} x; pixels {n.max() / n.min():.1f} x\n")
     print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on the measure its work grows with)")
     ok, fits = True, {}
-    rows = [(stage, np.array([row[stage] for row in table])) for stage in table[0]]
-    if "segment" in table[0]:
-        # the count correction's second run is decided by the picture, not by its size: the
-        # stage's work is pixels x SLIC's runs, and its growth is judged on the time per run
-        i = [k for k, _ in rows].index("segment")
-        t = rows[i][1]
-        if len(set(slic_counts)) > 1:
-            e_raw = float(np.polyfit(np.log(n), np.log(t), 1)[0])
-            print(f"{'segment, the whole stage':28s} {'':18s} {e_raw:10.2f}   not judged: SLIC "
-                  f"runs {', '.join(map(str, slic_counts))} times at the five sizes")
-        rows[i] = ("segment per SLIC run", t / np.array(slic_counts, float))
-    for stage, t in rows:
+    for stage in table[0]:
+        t = np.array([row[stage] for row in table])
+        label = stage
+        if stage == "segment":
+            # the count correction's second run is decided by the picture, not by its size:
+            # the stage's work is pixels x SLIC's runs, its growth judged on the time per run
+            if len(set(slic_counts)) > 1:
+                e_raw = float(np.polyfit(np.log(n), np.log(t), 1)[0])
+                print(f"{'segment, the whole stage':28s} {'':18s} {e_raw:10.2f}   not judged: "
+                      f"SLIC runs {', '.join(map(str, slic_counts))} times at the five sizes")
+            t, label = t / np.array(slic_counts, float), "segment per SLIC run"
         e_nd = float(np.polyfit(np.log(nd), np.log(t), 1)[0])
         e_n = float(np.polyfit(np.log(n), np.log(t), 1)[0])
         volume = stage in VOLUME_STAGES
         e = e_nd if volume else e_n
         x = nd if volume else n
-        fits[stage.split(" per ")[0]] = (volume, np.polyfit(np.log(x), np.log(t), 1))
+        fits[stage] = (volume, np.polyfit(np.log(x), np.log(t), 1))
         met = abs(e - 1.0) <= 0.1
         ok &= met
-        print(f"{stage:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
+        print(f"{label:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
               f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}")
     if args.skip_full:
         return 0 if ok else 1
