@@ -48,6 +48,20 @@ def test_fused_kernel_equals_the_reference_terms_and_finish(registry, pair, supp
             assert diff <= 1e-5, f"{name}, {label}, disparities {disparities}: differs by {diff:.2e}"
 
 
+
+@pytest.mark.parametrize("bins", [2, 7, 256])
+def test_nmi_kernel_equals_the_reference_at_any_bin_count(registry, pair, supports, bins):
+    # the kernel keys its joint cells as a x bins + b with one cell more for the pixels the
+    # image's edge cuts off: 256 bins make 65,536 real cells, past any 16-bit key
+    cost = registry.create("cost", "nmi", {"bins": bins})
+    for label in ("segments", "pixels bounded r1", "pixels box r2"):
+        for disparities in ((0, 9), (-4, 3)):
+            fast = cost.score(pair.left, pair.right, disparities, supports[label]).values
+            ref = cost.reference(pair.left, pair.right, disparities, supports[label]).values
+            assert np.array_equal(np.isnan(fast), np.isnan(ref)), f"{label} {disparities}"
+            diff = np.nanmax(np.abs(fast - ref))
+            assert diff <= 1e-5, f"{bins} bins, {label}, {disparities}: differs by {diff:.2e}"
+
 def test_a_pair_matched_in_strips_equals_it_matched_whole(registry):
     pair = registry.create("dataset", "synthetic", {"width": 150, "height": 110, "max_disparity": 14,
                                                     "seeds": [5]}).load("seed-5")

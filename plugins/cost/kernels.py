@@ -332,53 +332,64 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _region_pmi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, ha, hb, logtab,
-                step, plane):
+def _region_cells(la, br, oy, ox, start, stop, bins, d, x0, x1, cells):
+    """The joint cell of each of a region's listed pixels into ``cells[:stop - start]``: left
+    bin x bins + the right bin at x - d, or bins^2 where the right image's edge cuts the pixel
+    off. A loop of its own: gathering the right bins inside the histogram's loop, whose stores
+    the gathers' loads then wait on, takes 1.5 x as long."""
+    S = bins * bins
+    for j in range(start, stop):
+        x = np.int64(ox[j])
+        inside = x >= x0 and x < x1
+        xr = min(max(x - d, 0), br.shape[1] - 1)
+        cells[j - start] = la[j] * bins + br[oy[j], xr] if inside else S
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _region_pmi(cells, oy, ox, start, stop, bins, joint, ha, hb, logtab, plane, seen, val):
     """Pixel mode: the pointwise mutual information / H(A,B) of one region's valid pixels
-    (left bin ``la`` of the region's pixels in order, right bin at x - d) into ``plane``.
-    H(A,B) comes from sum_cells c log c, grown by step[c] as in _region_mi; the marginals'
-    logs are looked up once per bin, not once per pixel. The second pass reads the bins
-    again (from cache) rather than a list of them written by the first. The histograms are
-    zeroed after use (the next region reuses them): the joint's rows of the left bins the
-    region has."""
-    # the left marginal is the region's, less the pixels the right image's edge cuts off
-    ha[:] = ha_full
-    m = 0
-    sj = 0.0
-    for j in range(start, stop):
-        x = ox[j]
-        a = la[j]
-        if x < x0 or x >= x1:
-            ha[a] -= 1
-            continue
-        b = br[oy[j], x - d]
-        cell = a * bins + b
-        sj += step[joint[cell]]
-        joint[cell] += 1
-        hb[b] += 1
-        m += 1
-    if m == 0:
-        return
-    lc = logtab[m]
-    hab = lc - sj / m
-    inv = 1.0 / hab if hab > 1e-12 else 0.0
-    # log p(a, b) / (p(a) p(b)) = log c_ab + log m - log c_a - log c_b: the marginals'
-    # part per bin
-    offa = np.empty(bins, np.float64)
-    offb = np.empty(bins, np.float64)
-    for k in range(bins):
-        offa[k] = lc - logtab[ha[k]]
-        offb[k] = logtab[hb[k]]
-    for j in range(start, stop):
-        x = ox[j]
-        if x < x0 or x >= x1:
-            continue
-        y, a = oy[j], la[j]
-        b = br[y, x - d]
-        plane[y, x] = (logtab[joint[a * bins + b]] + offa[a] - offb[b]) * inv
-    for a in range(bins):
-        if ha_full[a] > 0:
-            joint[a * bins:(a + 1) * bins] = 0
+    into ``plane``, from its pixels' joint cells (``cells``, by _region_cells). The joint
+    counts are taken once, the region's distinct cells listed (``seen``) as they go from 0
+    to 1, and everything else comes from that list: sum_cells c log c for H(A,B), both marginals (so
+    they exclude the cut pixels), and the term of each cell, log p(a, b) / (p(a) p(b)) =
+    log c_ab + log m - log c_a - log c_b, in ``val``; the pixels then only look their cell
+    up. A region has far fewer distinct cells than pixels in segments of uniform colour, and
+    never more. The histograms are zeroed after use through the same list."""
+    S = bins * bins
+    u = 0
+    for j in range(stop - start):
+        cell = cells[j]
+        c = joint[cell]
+        # appended without a branch: a new cell's slot is kept by moving u on
+        seen[u] = cell
+        u += c == 0
+        joint[cell] = c + 1
+    m = stop - start - joint[S]
+    if m > 0:
+        sj = 0.0
+        for q in range(u):
+            cell = seen[q]
+            if cell == S:
+                continue
+            c = joint[cell]
+            sj += c * logtab[c]
+            ha[cell // bins] += c
+            hb[cell % bins] += c
+        lc = logtab[m]
+        hab = lc - sj / m
+        inv = 1.0 / hab if hab > 1e-12 else 0.0
+        for q in range(u):
+            cell = seen[q]
+            if cell == S:
+                continue
+            a = cell // bins
+            b = cell - a * bins
+            val[cell] = (logtab[joint[cell]] + lc - logtab[ha[a]] - logtab[hb[b]]) * inv
+        for j in range(start, stop):
+            plane[oy[j], ox[j]] = val[cells[j - start]]
+    for q in range(u):
+        joint[seen[q]] = 0
+    ha[:] = 0
     hb[:] = 0
 
 
@@ -449,10 +460,11 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
     for i in prange(ds.size):
         d = ds[i]
         x0, x1 = max(0, d), min(W, W + d)
-        joint = np.zeros(bins * bins, np.int32)
+        S = bins * bins
+        cells = np.empty(largest, np.int32)
+        joint = np.zeros(S + 1, np.int32)
         ha = np.zeros(bins, np.int32)
         hb = np.zeros(bins, np.int32)
-        cells = np.empty(largest if mode == SEGMENTS else 0, np.int32)
         if mode == SEGMENTS:
             res = out[i, 0]
             for k in range(nr):
@@ -463,9 +475,13 @@ def nmi_scores(bl, br, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_seg
             continue
         # every pixel in [x0, x1) is written below, and the window sums read no other
         plane = np.empty((H, W), np.float32)
+        # one slot more than a region's distinct cells: each pixel writes the slot after them
+        seen = np.empty(min(largest, S + 1) + 1, np.int32)
+        val = np.zeros(S + 1, np.float32)     # the cut pixels' cell S reads 0
         for k in range(nr):
-            _region_pmi(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0, x1, joint,
-                        margins[k], ha, hb, logtab, step, plane)
+            _region_cells(la, br, oy, ox, starts[k], starts[k + 1], bins, d, x0, x1, cells)
+            _region_pmi(cells, oy, ox, starts[k], starts[k + 1], bins, joint, ha, hb, logtab,
+                        plane, seen, val)
         ring = np.zeros((2 * r + 1, 2, W), np.float32)
         sums = np.empty((1, W), np.float32)
         band = np.empty((1, W), np.float32)
