@@ -176,6 +176,40 @@ def test_a_new_installation_is_told_that_its_first_runs_compile_the_kernels(tmp_
     assert kernels_compiled() in (True, False)
 
 
+def test_the_compile_note_asks_the_registry_the_study_runs_with(tmp_path, monkeypatch):
+    """A study run with a registry of its own is told about that registry's plugins' kernels,
+    not the installed ones'."""
+    import importlib
+    import sys
+    import textwrap
+
+    from fusionstereo.plugin.registry import Registry
+    from fusionstereo.study.runner import kernels_compiled
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    pkg = tmp_path / "fresh_costs"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(textwrap.dedent("""
+        import fusionstereo as fs
+
+        class Flat(fs.Cost):
+            name = "flat-fresh"
+            def score(self, left, right, disparities, support):
+                raise NotImplementedError
+
+        @fs.hookimpl
+        def register_costs(register):
+            register(Flat)
+    """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    reg = Registry(load_entry_points=False)
+    reg.register_module(importlib.import_module("fresh_costs"))
+    assert kernels_compiled(reg=reg) is False             # nothing of it compiled yet
+    (pkg / "__pycache__").mkdir(exist_ok=True)
+    (pkg / "__pycache__" / "fresh_costs.k-3.py311.nbi").write_bytes(b"")
+    assert kernels_compiled(reg=reg) is True
+    sys.modules.pop("fresh_costs", None)
+
+
 def test_processes_executor_keeps_its_workers_between_calls_until_closed():
     """The design runs and then the validation runs of a study go to the same workers (a new
     one spends seconds loading kernels); a worker that dies breaks only its own call, and

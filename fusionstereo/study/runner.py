@@ -41,15 +41,15 @@ def _note(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-def kernels_compiled(roots: list[Path] | None = None) -> bool | None:
+def kernels_compiled(roots: list[Path] | None = None, reg=None) -> bool | None:
     """Whether numba's cache holds compiled kernels of the plugins below ``roots`` (default:
-    the top-level packages of every registered plugin): False on a new installation, whose
-    first runs compile them; None where the cache lives elsewhere (NUMBA_CACHE_DIR, read-only
-    packages) and this cannot tell."""
+    the top-level packages of every plugin in ``reg``, the installed registry by default):
+    False on a new installation, whose first runs compile them; None where the cache lives
+    elsewhere (NUMBA_CACHE_DIR, read-only packages) and this cannot tell."""
     if roots is None:
         if os.environ.get("NUMBA_CACHE_DIR"):
             return None
-        tops = {info.module.partition(".")[0] for info in get_registry().all()}
+        tops = {info.module.partition(".")[0] for info in (reg or get_registry()).all()}
         roots = [Path(sys.modules[t].__file__).parent for t in sorted(tops)
                  if getattr(sys.modules.get(t), "__file__", None)]
     roots = [r for r in roots if os.access(r, os.W_OK)]
@@ -155,7 +155,8 @@ def stale_runs(runs: list[Run], store: Store) -> dict[str, str]:
 
 
 def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Path, cache_on: bool,
-            quiet: bool, label: str, reuse_stale: bool = False, verbose: bool = False) -> None:
+            quiet: bool, label: str, reuse_stale: bool = False, verbose: bool = False,
+            reg=None) -> None:
     done = store.done_ids()
     distinct = {r.id: r for r in runs}
     stale = stale_runs(list(distinct.values()), store)
@@ -176,7 +177,7 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     tasks = _tasks(state.study, pending, cache, threads)
     maps = out / "maps"
     maps.mkdir(parents=True, exist_ok=True)
-    if not quiet and kernels_compiled() is False:
+    if not quiet and kernels_compiled(reg=reg) is False:
         # the workers compile before their first run: minutes without a step of the bar
         _note(f"{label.strip()}: the first runs of this installation compile its numba kernels "
               "into the cache, once (1 to 4 minutes on two cores)")
@@ -342,9 +343,11 @@ def run_study(path, out, reg=None, force: bool = False, quiet: bool = False,
     store = _open_store(study, out, design_ids, force)
     try:
         design = [r for runs in state.design.values() for r in runs]
-        execute(state, design, store, ex, out, cache, quiet, "runs      ", reuse_stale, verbose)
+        execute(state, design, store, ex, out, cache, quiet, "runs      ", reuse_stale, verbose,
+                reg)
         summary = _analyse_all(state, store, out, reg, lambda vruns: execute(
-            state, vruns, store, ex, out, cache, quiet, "validation", reuse_stale, verbose), quiet)
+            state, vruns, store, ex, out, cache, quiet, "validation", reuse_stale, verbose, reg),
+            quiet)
         if report:
             with phase("report", quiet):
                 summary.report = write_report(state, out, reg, summary)
