@@ -130,7 +130,9 @@ def box_arms(height: int, width: int, radius: int) -> np.ndarray:
 # masks of the sums' own type once (row_masks), shared by every plane summed: comparing int8
 # arms in each pass over float64 sums cost four times the sums themselves. Each helper fills
 # output columns [c0, c1) of a row.
-@njit(cache=True, nogil=True, inline="always")
+# Plain njit, not inline="always": LLVM inlines them where they are called, and numba's own
+# inlining only lengthened the compile of every cost kernel that calls them.
+@njit(cache=True, nogil=True)
 def row_masks(a, b, r, out):
     """out[j + r, x] = 1 where offset j lies on the arm (-a[x] <= j <= b[x]), else 0; a, b
     the row's left and right (or up and down) arms, int8; out (2r + 1) x W."""
@@ -142,7 +144,7 @@ def row_masks(a, b, r, out):
             o[x] = 1.0 if (a[x] >= nj) & (b[x] >= jj) else 0.0
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def hsum_cols(t, masks, r, x0, x1, c0, c1, out):
     """out[x] = sum of t over pixel x's horizontal arm (``masks`` of row_masks), columns
     [x0, x1) only, for x in [c0, c1)."""
@@ -160,7 +162,7 @@ def hsum_cols(t, masks, r, x0, x1, c0, c1, out):
     _hsum_taps(t, masks, r, x0, x1, c0, c1, out)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _hsum_taps(t, masks, r, x0, x1, c0, c1, out):
     """hsum_cols one tap at a time, for any r and at the edges of [x0, x1)."""
     if c1 <= c0:
@@ -176,7 +178,7 @@ def _hsum_taps(t, masks, r, x0, x1, c0, c1, out):
             o[x] += v[x] * m[x]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def hcount_cols(masks, r, x0, x1, c0, c1, out):
     """out[x] = number of pixels of x's horizontal arm in columns [x0, x1), x in [c0, c1)."""
     out[c0:c1] = 0.0
@@ -190,7 +192,7 @@ def hcount_cols(masks, r, x0, x1, c0, c1, out):
             o[x] += m[x]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def vsum_cols(ring, y, masks, r, height, k, c0, c1, out):
     """out[x] = sum over row y's vertical arms (``masks`` of row_masks) of the horizontal
     sums ``ring[row % R, k]``, for x in [c0, c1)."""
@@ -212,7 +214,7 @@ def vsum_cols(ring, y, masks, r, height, k, c0, c1, out):
             o[x] += h[x] * m[x]
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def scatter_row(trow, K, labels, x0, x1, acc):
     """acc[s, k] += trow[k, x] for the pixels x in [x0, x1) of segment s (k < K)."""
     for x in range(x0, x1):

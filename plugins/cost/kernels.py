@@ -12,6 +12,12 @@ Terms of the left view alone (L and L^2 of the correlations) and the count of pi
 do not depend on the disparity, except where the right image's edge cuts a region: their sums
 are computed once (``fixed``), and per disparity only in the band of columns the edge cuts
 (in pixel mode) or by taking off the cut pixels (in segment mode).
+
+Helpers called once per row or per region are plain njit functions, not ``inline="always"``:
+LLVM inlines them all the same (volumes bit-identical, times unchanged), while numba's own
+inlining of them made every cost kernel take about a minute to compile on a new
+installation (ncc, nmi and gradient-sad 180 s together; now about 75 s). Scalar helpers
+inside loops that vectorise (``exp_neg``, ``_bands``) stay inlined.
 """
 from __future__ import annotations
 
@@ -103,7 +109,7 @@ def mean_scores_row(var, fix, totals, c0, c1, min_overlap, kind, scale, out):
 
 # -- the terms of one row ---------------------------------------------------------------------
 # Rows are handled through views indexed from 0 (see matching.support): they vectorise.
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def moment_terms_row(fl, fr, y, d, x0, x1, trow):
     """R, R^2, L R of left x against right x - d (grey levels, H x W), float64."""
     a, b = fl[y, x0:x1], fr[y, x0 - d:x1 - d]
@@ -120,7 +126,7 @@ def moment_terms_row(fl, fr, y, d, x0, x1, trow):
 ABS, SQUARE, BT = 0, 1, 2
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow):
     """The mean over channels of |L - R| (ABS) or (L - R)^2 (SQUARE) times ``factor``, or the
     Birchfield-Tomasi dissimilarity (BT: features 3C x H x W, the C channels' I, then their
@@ -155,7 +161,7 @@ def difference_terms_row(op, fl, fr, y, d, x0, x1, factor, trow):
 
 
 # -- the sweep over rows, shared by every kernel --------------------------------------------
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _finish(var, fix, totals, c0, c1, min_overlap, kind, zero_mean, scale, out):
     if kind == 2:
         moment_scores_row(var, fix, totals, c0, c1, min_overlap, zero_mean, out)
@@ -171,7 +177,7 @@ def _bands(x0, x1, r, W):
     return 0, a1, b0, W
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc, masks):
     """Add row y's terms: to the segments' sums, or to the window sums' ring of rows (the
     fixed terms and the count only in the band columns)."""
@@ -192,7 +198,7 @@ def _accumulate(trow, K, fixed, mode, labels, arms, r, y, x0, x1, ring, acc, mas
             hcount_cols(masks, r, x0, x1, c0, c1, slot[K + F])
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, band, min_overlap, kind,
           zero_mean, scale, out_row, masks):
     """Window sums of output row yo from the ring, then its scores: the fixed sums straight
@@ -212,7 +218,7 @@ def _emit(K, fixed_sums, arms, r, H, yo, x0, x1, ring, sums, band, min_overlap, 
             _finish(sums, band, totals, c0, c1, min_overlap, kind, zero_mean, scale, out_row)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _segment_fixed(fixed, fixed_seg, labels, x0, x1, acc, K):
     """The segments' fixed sums over the columns [x0, x1): the totals less the cut pixels."""
     H, W = labels.shape
@@ -331,7 +337,7 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
                     out[i, 0])
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _region_cells(la, br, oy, ox, start, stop, bins, d, x0, x1, cells):
     """The joint cell of each of a region's listed pixels into ``cells[:stop - start]``: left
     bin x bins + the right bin at x - d, or bins^2 where the right image's edge cuts the pixel
@@ -345,7 +351,7 @@ def _region_cells(la, br, oy, ox, start, stop, bins, d, x0, x1, cells):
         cells[j - start] = la[j] * bins + br[oy[j], xr] if inside else S
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _region_pmi(cells, oy, ox, start, stop, bins, joint, ha, hb, logtab, plane, seen, val):
     """Pixel mode: the pointwise mutual information / H(A,B) of one region's valid pixels
     into ``plane``, from its pixels' joint cells (``cells``, by _region_cells). The joint
@@ -393,7 +399,7 @@ def _region_pmi(cells, oy, ox, start, stop, bins, joint, ha, hb, logtab, plane, 
     hb[:] = 0
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _region_mi(la, br, oy, ox, start, stop, bins, d, x0, x1, joint, ha_full, hb, logtab, step,
                cells):
     """Segment mode's sum of the pointwise terms of one region (as _region_pmi), in one pass:

@@ -7,6 +7,10 @@ one is 1.4 x faster for ZNCC and 1.15 x for census on Motorcycle, and is tested 
 Columns whose 3 x 3 window the right image's edge cuts (and those outside it) are summed
 pixel by pixel, with the left view's terms restricted to the columns in the right image,
 as the general path's band columns are.
+
+The row helpers are plain njit functions (LLVM inlines them; numba's inlining of them only
+lengthened the compile); the scalar ones inside vectorised loops, and the two fastmath loops
+of a row's output, stay inline="always".
 """
 from __future__ import annotations
 
@@ -64,7 +68,7 @@ def _cut(e, x0, x1, W):
     return max(0, x0 - 1) + e if e < a else max(x1 - 1, x0 + 1) + e - a
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _hrow(fl, fr, arms, y, d, x0, x1, slot):
     """slot[k, x] = sum over x's horizontal arm (within [x0, x1)) of R, R^2, L R at row y."""
     W = fl.shape[1]
@@ -100,7 +104,7 @@ def _hrow(fl, fr, arms, y, d, x0, x1, slot):
         slot[0, x], slot[1, x], slot[2, x] = t0, t1, t2
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _edge_fixed(fl, arms, yo, x, x0, x1):
     """L, L^2 and the count over pixel (yo, x)'s window, within columns [x0, x1)."""
     l1 = l2 = cnt = 0.0
@@ -181,7 +185,7 @@ def popcount64(v):
     return (v * np.uint64(0x0101010101010101)) >> np.uint64(56)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def hamming_terms_row(cl, cr, y, d, x0, x1, trow):
     """Hamming distance of census codes (H x W uint64)."""
     a, b, t = cl[y, x0:x1], cr[y, x0 - d:x1 - d], trow[0, x0:x1]
@@ -189,7 +193,7 @@ def hamming_terms_row(cl, cr, y, d, x0, x1, trow):
         t[x] = np.float32(popcount64(a[x] ^ b[x]))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _hamming_hrow(cl, cr, arms, y, d, x0, x1, trow, slot):
     """slot[0, x] = sum over x's horizontal arm (within [x0, x1)) of the Hamming distances of
     the census codes at row y, slot[1, x] = how many pixels that is; trow: 1 x W float32
@@ -232,7 +236,7 @@ def fraction_score(t, n, total, inv, share):
     return v if n >= share * total - np.float32(1e-6) else np.float32(np.nan)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _hamming_emit(arms, ring, fixed_pix, yo, min_overlap, bits, out):
     """Scores of row yo, 1 - mean Hamming distance / bits, from the ring's horizontal sums
     and counts; NaN where the window's share of pixels with a match is below min_overlap."""
