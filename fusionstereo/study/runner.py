@@ -180,7 +180,7 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     if not quiet and kernels_compiled(reg=reg) is False:
         # the workers compile before their first run: minutes without a step of the bar
         _note(f"{label.strip()}: the first runs of this installation compile its numba kernels "
-              "into the cache, once (1 to 4 minutes on two cores)")
+              "into the cache, once (1 to 2 minutes on two cores)")
     bar = Progress(sum(len(t["runs"]) for t in tasks), label, quiet)
     try:
         for i, result in executor.submit_all(run_group, tasks):
