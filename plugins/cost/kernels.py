@@ -354,13 +354,15 @@ def _region_cells(la, br, oy, ox, start, stop, bins, d, x0, x1, cells):
 @njit(cache=True, nogil=True)
 def _region_pmi(cells, oy, ox, start, stop, bins, joint, ha, hb, logtab, plane, seen, val):
     """Pixel mode: the pointwise mutual information / H(A,B) of one region's valid pixels
-    into ``plane``, from its pixels' joint cells (``cells``, by _region_cells). The joint
-    counts are taken once, the region's distinct cells listed (``seen``) as they go from 0
-    to 1, and everything else comes from that list: sum_cells c log c for H(A,B), both marginals (so
-    they exclude the cut pixels), and the term of each cell, log p(a, b) / (p(a) p(b)) =
-    log c_ab + log m - log c_a - log c_b, in ``val``; the pixels then only look their cell
-    up. A region has far fewer distinct cells than pixels in segments of uniform colour, and
-    never more. The histograms are zeroed after use through the same list."""
+    into ``plane``, from its pixels' joint cells (``cells``, by _region_cells).
+
+    The joint counts are taken once, and the region's distinct cells listed (``seen``) as
+    their counts leave 0. Everything else comes from that list: sum_cells c log c for
+    H(A,B), both marginals (so they exclude the cut pixels), and each cell's term
+    log p(a, b) / (p(a) p(b)) = log c_ab + log m - log c_a - log c_b, in ``val``; the pixels
+    then only look their cell up. A region has never more distinct cells than pixels, and
+    far fewer in segments of uniform colour. The histograms are zeroed after use through
+    the same list."""
     S = bins * bins
     u = 0
     for j in range(stop - start):
