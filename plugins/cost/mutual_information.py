@@ -131,14 +131,13 @@ class NMI(TermCost):
         regions, nr = self.regions(support, shape)
         logtab = np.log(np.maximum(np.arange(shape[0] * shape[1] + 1, dtype=np.float64), 1.0))
         order, starts = by_label(regions, nr)
-        # compact types (bins < 256, coordinates < 32768 in any image this fits): the kernel
+        # compact types (bins < 256, columns < 32768 in any image this fits): the kernel
         # streams the region lists and gathers the right bins once per disparity
-        small = max(shape) < 2 ** 15
-        coord = np.int16 if small else np.int32
-        oy, ox = (order // shape[1]).astype(coord), (order % shape[1]).astype(coord)
+        ox = (order % shape[1]).astype(np.int16 if shape[1] < 2 ** 15 else np.int32)
+        flat = order.astype(np.int32 if order.size < 2 ** 31 else np.int64)
         fl = self.features(left).astype(np.uint8)
         fr = self.features(right).astype(np.uint8)
-        return kernels.score(kernels.nmi_scores, fl, fr, disparities, support, shape, oy, ox,
+        return kernels.score(kernels.nmi_scores, fl, fr, disparities, support, shape, flat, ox,
                              fl.ravel()[order], starts, self.bins, logtab)
 
     def reference(self, left, right, disparities, support):
