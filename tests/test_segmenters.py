@@ -131,3 +131,57 @@ def test_slic_on_images_a_pixel_or_two_thin(registry, shape):
     seg = registry.create("segmenter", "slic", {"n_segments": n}).segment(img)
     assert seg.labels.shape == shape
     assert seg.labels.min() == 0 and seg.labels.max() == seg.n - 1
+
+
+@pytest.mark.parametrize("scale", [1.0, 60.0, 900.0, 20000.0])
+def test_felzenszwalb_merge_equals_skimage_at_each_scale(motorcycle, scale):
+    from fusionstereo_plugins.segmenter import _rgb
+    from fusionstereo_plugins.segmenter.felzenszwalb import graph, merge
+    from skimage.segmentation import felzenszwalb as sk_felzenszwalb
+
+    img = _rgb(motorcycle.left[100:260, 200:420])
+    edges, weights = graph(img, 0.8)
+    ours = merge(edges, weights, img.shape[0] * img.shape[1], scale, 20).reshape(img.shape[:2])
+    ref = sk_felzenszwalb(img, scale=scale, sigma=0.8, min_size=20, channel_axis=-1)
+    assert np.array_equal(ours, ref)
+
+
+@given(st.integers(0, 2 ** 31 - 1), st.integers(1, 5), st.floats(0.0, 2.0),
+       st.integers(1, 30), st.floats(0.5, 3000.0))
+@settings(max_examples=40, deadline=None)
+def test_felzenszwalb_merge_equals_skimage_on_generated_images(seed, levels, sigma, min_size,
+                                                              scale):
+    # few grey levels: many equal edge weights, whose order the labels depend on
+    from fusionstereo_plugins.segmenter.felzenszwalb import graph, merge
+    from skimage.segmentation import felzenszwalb as sk_felzenszwalb
+
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(2, 40, size=2)
+    img = (rng.integers(0, levels + 1, size=(h, w, 3)) / levels).astype(np.float32)
+    edges, weights = graph(img, sigma)
+    ours = merge(edges, weights, h * w, scale, min_size).reshape(h, w)
+    ref = sk_felzenszwalb(img, scale=scale, sigma=sigma, min_size=min_size, channel_axis=-1)
+    assert np.array_equal(ours, ref)
+
+
+def test_felzenszwalb_segmenter_returns_skimage_labels_at_the_scale_it_found(registry,
+                                                                           motorcycle,
+                                                                           monkeypatch):
+    from fusionstereo_plugins.segmenter import _rgb
+    from fusionstereo_plugins.segmenter import felzenszwalb as fz
+    from skimage.segmentation import felzenszwalb as sk_felzenszwalb
+
+    tried, merge = [], fz.merge
+
+    def watched(edges, weights, n, scale, min_size):
+        out = merge(edges, weights, n, scale, min_size)
+        tried.append((scale, out.max() + 1))
+        return out
+
+    monkeypatch.setattr(fz, "merge", watched)
+    img = motorcycle.left[:200, :300]
+    seg = registry.create("segmenter", "felzenszwalb", {"n_segments": 150}).segment(img)
+    scale = min(tried, key=lambda t: abs(t[1] - 150))[0]   # the search keeps the closest count
+    ref = sk_felzenszwalb(_rgb(img), scale=scale, sigma=0.8, min_size=20, channel_axis=-1)
+    assert len(tried) > 1 and abs(seg.n - 150) <= 0.1 * 150
+    assert np.array_equal(seg.labels, ref)

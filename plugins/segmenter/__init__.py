@@ -6,6 +6,7 @@ from skimage import segmentation as sks
 
 from fusionstereo import N_SEGMENTS, Param, Segmenter, hookimpl
 
+from . import felzenszwalb
 from .slic import slic
 
 
@@ -49,6 +50,9 @@ class Felzenszwalb(Segmenter):
 
     The graph method has no count parameter: a bisection on ``scale`` (8 steps at most)
     brings the number of regions near ``n_segments``; regions below ``min_size`` are merged.
+    The smoothed image's sorted graph is built once for all the steps, each of which only
+    merges (``felzenszwalb.merge``); every step's labels equal scikit-image's
+    ``felzenszwalb`` at that scale.
     """
 
     name = "felzenszwalb"
@@ -62,10 +66,11 @@ class Felzenszwalb(Segmenter):
     def labels(self, image):
         lo, hi = np.log(1.0), np.log(1e5)
         best = None
+        edges, weights = felzenszwalb.graph(_rgb(image), self.sigma)
         for _ in range(8):
             mid = 0.5 * (lo + hi)
-            labels = sks.felzenszwalb(_rgb(image), scale=float(np.exp(mid)), sigma=self.sigma,
-                                      min_size=self.min_size, channel_axis=-1)
+            labels = felzenszwalb.merge(edges, weights, image.shape[0] * image.shape[1],
+                                        float(np.exp(mid)), self.min_size).reshape(image.shape[:2])
             got = int(labels.max()) + 1
             if best is None or abs(got - self.n_segments) < abs(best[1] - self.n_segments):
                 best = (labels, got)
