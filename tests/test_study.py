@@ -210,6 +210,57 @@ def test_the_compile_note_asks_the_registry_the_study_runs_with(tmp_path, monkey
     sys.modules.pop("fresh_costs", None)
 
 
+def test_compile_parts_are_one_pipeline_per_distinct_cost(registry):
+    """A new installation's workers share out the study's costs: one part per (support,
+    segmenter, cost plugin), whatever the design varies (alpha, the segment count)."""
+    from fusionstereo.matching.pipeline import validate_pipeline
+    from fusionstereo.study.runner import load_state
+    from fusionstereo.study.worker import compile_parts
+
+    study = read_study(ROOT / "studies" / "paper-radiometric.toml", registry)
+    runs = [r for rs in load_state(study, registry).design.values() for r in rs]
+    assert len({json.dumps(r.method, sort_keys=True) for r in runs}) > 3
+    parts = compile_parts([r.method for r in runs], registry)
+    assert [list(p["costs"]) for p in parts] == [["ncc"], ["nmi"], ["gsad"]]
+    for p in parts:
+        spec = validate_pipeline(p, registry)
+        assert spec["support"]["mode"] == "segments" and spec["segmenter"][0] == "slic"
+        assert spec["fuser"] is None and spec["refiners"] == []
+    baseline = {"plugin": "opencv-sgbm", "params": {}}      # no pipeline: nothing to compile
+    assert compile_parts([baseline], registry) == []
+
+
+def test_a_compile_part_runs_on_a_corner_of_the_pair_and_never_raises(registry, tmp_path):
+    from fusionstereo.study.worker import compile_group
+
+    study = read_study(write(tmp_path), registry)
+    task = {"dataset": study.dataset, "pair": "seed-0", "condition": "11-20", "seed": 3,
+            "condition_spec": None, "threads": 1,
+            # more segments than the corner's pixels: the part asks for fewer
+            "pipeline": {"support": {"mode": "segments"},
+                         "segmenter": {"plugin": "grid", "n_segments": 5000},
+                         "costs": {"census": {}}}}
+    assert compile_group(task) == []
+    bad = dict(task["pipeline"], costs={"no-such-cost": {}})
+    [failed] = compile_group(dict(task, pipeline=bad))
+    assert "no-such-cost" in failed["error"]
+
+
+def test_a_new_installation_compiles_its_costs_on_all_workers_and_gets_the_same_numbers(
+        finished, tmp_path, monkeypatch, capsys):
+    from fusionstereo.study import runner
+
+    path, out, _ = finished
+    monkeypatch.setattr(runner, "kernels_compiled", lambda roots=None, reg=None: False)
+    s = run_study(path, tmp_path / "new", executor="processes", workers=2)
+    err = capsys.readouterr().err
+    assert s.failed == 0
+    assert "compile its numba kernels" in err and "runs, compiling: 2/2" in err
+    serial = pd.read_csv(out / "tables" / "runs.csv").set_index("run_id").sort_index()
+    other = pd.read_csv(tmp_path / "new" / "tables" / "runs.csv").set_index("run_id").sort_index()
+    pd.testing.assert_series_equal(serial["bad1"], other["bad1"])
+
+
 def test_processes_executor_keeps_its_workers_between_calls_until_closed():
     """The design runs and then the validation runs of a study go to the same workers (a new
     one spends seconds loading kernels); a worker that dies breaks only its own call, and

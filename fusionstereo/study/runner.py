@@ -30,10 +30,10 @@ from .analysis import (
 )
 from .expand import Run, all_design_runs, describe_settings, validation_runs
 from .report import write_report
-from .schema import Study, parse_study, read_study
+from .schema import Study, canonical, parse_study, read_study
 from .store import NAME as STORE_NAME
 from .store import Store
-from .worker import run_group
+from .worker import compile_group, compile_parts, run_group
 
 
 def _note(line: str) -> None:
@@ -177,10 +177,12 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     tasks = _tasks(state.study, pending, cache, threads)
     maps = out / "maps"
     maps.mkdir(parents=True, exist_ok=True)
-    if not quiet and kernels_compiled(reg=reg) is False:
-        # the workers compile before their first run: minutes without a step of the bar
-        _note(f"{label.strip()}: the first runs of this installation compile its numba kernels "
-              "into the cache, once (1 to 2 minutes on two cores)")
+    if kernels_compiled(reg=reg) is False:
+        if not quiet:
+            _note(f"{label.strip()}: the first runs of this installation compile its numba "
+                  "kernels into the cache, once (1 to 2 minutes on two cores)")
+        if executor.n_workers > 1:
+            compile_first(executor, tasks, pending, reg, quiet, label)
     bar = Progress(sum(len(t["runs"]) for t in tasks), label, quiet)
     try:
         for i, result in executor.submit_all(run_group, tasks):
@@ -205,6 +207,26 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
                 if verbose:
                     bar.note(_run_line(run, res))
             bar.update(len(result), failed, f"{task['condition']} {task['pair']}")
+    finally:
+        bar.close()
+
+
+def compile_first(executor, tasks: list[dict], runs: list[Run], reg, quiet: bool,
+                  label: str) -> None:
+    """Before the first runs of a new installation, its workers compile the study's costs
+    between them, one cost per worker at a time (``worker.compile_parts``), on a corner of
+    the first task's pair; the runs then load those kernels from the cache and compile only
+    the stages after the scores. Where the study has one cost, nothing is shared out."""
+    methods = list({canonical(r.method): r.method for r in runs}.values())
+    parts = compile_parts(methods, reg)
+    if len(parts) < 2:
+        return
+    first = {k: v for k, v in tasks[0].items() if k != "runs"}
+    work = [dict(first, pipeline=p) for p in parts]
+    bar = Progress(len(work), f"{label.strip()}, compiling", quiet, unit="cost")
+    try:
+        for i, _ in executor.submit_all(compile_group, work):
+            bar.update(1, now=", ".join(work[i]["pipeline"]["costs"]))
     finally:
         bar.close()
 

@@ -17,7 +17,9 @@ import numpy as np
 from ..matching.cache import StageCache
 from ..matching.conditions import apply_condition
 from ..matching.metrics import evaluate_pair
+from ..matching.pipeline import Pipeline
 from ..matching.threads import set_threads
+from ..matching.types import StereoPair
 from ..plugin.registry import get_registry
 from .schema import canonical
 
@@ -95,6 +97,55 @@ def run_group(task: dict) -> list[dict]:
                    "seconds": time.perf_counter() - t}
         out.append(res)
     return out
+
+
+def compile_parts(methods: list[dict], reg) -> list[dict]:
+    """The pipelines that compile a study's costs one each: for every distinct (support mode,
+    segmenter, cost plugin) among the fusion ``methods`` ({"plugin", "params"}), the
+    pipeline of that cost alone with its support and segmenter, winner takes all.
+
+    On a new installation every worker compiles every kernel before its first run, the same
+    minutes on each core; these parts, one per worker at a time, compile each cost once, and
+    numba's cache (shared by the workers) hands each worker the others' costs."""
+    parts: dict[str, dict] = {}
+    for m in methods:
+        # a pipeline matcher's parameters are the pipeline's tables
+        if not hasattr(reg.get("matcher", m["plugin"]), "pipeline"):
+            continue
+        config = m["params"]
+        support = dict(config.get("support") or {})
+        seg = config.get("segmenter")
+        for label, table in (config.get("costs") or {}).items():
+            table = dict(table or {})
+            key = canonical([support.get("mode"), seg and seg.get("plugin"),
+                             table.get("plugin", label)])
+            parts.setdefault(key, {"support": support, "segmenter": seg, "costs": {label: table}})
+    return list(parts.values())
+
+
+def compile_group(task: dict) -> list[dict]:
+    """Run ``task["pipeline"]`` (a compile part) on a corner of the task's pair, 96 x 128
+    pixels and 6 disparities at most: the same image types as the study's runs, so the
+    kernels compiled are the ones they load. Returns [] or, where the part fails (the runs
+    then meet the same error and report it), [{"error": what}]."""
+    if task.get("threads"):
+        set_threads(task["threads"])
+    reg = get_registry()
+    try:
+        pair = _pair(task, reg)
+        h, w = min(96, pair.shape[0]), min(128, pair.shape[1])
+        lo = pair.disparities[0]
+        corner = StereoPair(np.ascontiguousarray(pair.left[:h, :w]),
+                            np.ascontiguousarray(pair.right[:h, :w]),
+                            (lo, min(pair.disparities[1], lo + 5)), name=f"{pair.name}-corner")
+        config = dict(task["pipeline"])
+        if config.get("segmenter") and "n_segments" in config["segmenter"]:
+            config["segmenter"] = dict(config["segmenter"], n_segments=min(
+                int(config["segmenter"]["n_segments"]), h * w // 64))
+        Pipeline(config, reg, cache=StageCache(enabled=False)).run(corner)
+    except Exception as exc:  # noqa: BLE001 - one line for the runner, as a run's error
+        return [{"error": _error(exc)}]
+    return []
 
 
 def _error(exc) -> str:
