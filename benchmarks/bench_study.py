@@ -1,6 +1,7 @@
 """Studies end to end: every run, analysis and the report, from an empty folder.
 
-    python benchmarks/bench_study.py [--workers N] [--skip-default]   # exit 1 if a target is missed
+    python benchmarks/bench_study.py [--workers N] [--skip-default] [--first-run]
+                                      # exit 1 if a target is missed
 
 The paper's study (the README's main job) with the stage cache on (the default) and off, each
 in a new process from an empty output folder, so the import of the stack, the pool start,
@@ -10,11 +11,17 @@ paper-pipeline match in-process (warm) is the baseline a per-run cost is compare
 Then a study of the shipped default pipeline (studies/default-middlebury.toml: a 3 x 3
 design over its SGM penalties on the four shared Middlebury scenes under paper-six, 216
 matches), its wall time printed the same way.
+
+With ``--first-run``, the paper's study once more as on a new installation: numba's cache
+and the fuzzy tables' cache in new empty folders (NUMBA_CACHE_DIR, XDG_CACHE_HOME), so its
+wall time holds the compile of every kernel the study uses; the difference from the study
+with the caches filled is what a new user waits for once.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -27,10 +34,11 @@ DEFAULT_STUDY = ROOT / "studies" / "default-middlebury.toml"
 TARGET = 60.0
 
 
-def run(out: Path, *extra, study: Path = STUDY) -> tuple[float, dict]:
+def run(out: Path, *extra, study: Path = STUDY, env: dict | None = None) -> tuple[float, dict]:
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "run", str(study), "--out", str(out),
-                           "--json", *extra], capture_output=True, text=True)
+                           "--json", *extra], capture_output=True, text=True,
+                          env=None if env is None else {**os.environ, **env})
     wall = time.perf_counter() - t
     if proc.returncode != 0:
         sys.exit(f"study failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
@@ -58,6 +66,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--workers", type=int)
     ap.add_argument("--skip-default", action="store_true", help="the paper's study only")
+    ap.add_argument("--first-run", action="store_true",
+                    help="also the paper's study from empty numba and fuzzy-table caches")
     args = ap.parse_args()
     extra = ["--workers", str(args.workers)] if args.workers else []
     single = one_match()
@@ -66,6 +76,10 @@ def main() -> int:
         off, s_off = run(Path(tmp) / "off", "--no-cache", *extra)
         if not args.skip_default:
             dflt, s_dflt = run(Path(tmp) / "default", *extra, study=DEFAULT_STUDY)
+        if args.first_run:
+            new = {"NUMBA_CACHE_DIR": str(Path(tmp) / "numba"),
+                   "XDG_CACHE_HOME": str(Path(tmp) / "xdg")}
+            first, s_first = run(Path(tmp) / "first", *extra, env=new)
     runs = s_on["runs"]
     met = on <= TARGET
     print(f"paper-radiometric.toml: {runs} distinct runs ({s_on['reused']} design rows shared)")
@@ -74,6 +88,9 @@ def main() -> int:
           f"{'MET' if met else 'MISSED'}   ({on / runs / single:.2f} x baseline per run)")
     print(f"study, stage cache off                     {off:7.1f} s   ({off / runs / single:.2f} x baseline per run)")
     print(f"speed-up of the cache                      {off / on:7.2f} x")
+    if args.first_run:
+        print(f"study on a new installation (empty caches) {first:7.1f} s   the compile: "
+              f"{first - on:.0f} s more, once")
     for name, opt in s_on["optimum"].items():
         if opt["analysis"] == "desirability":
             print(f"optimum {name}: " + ", ".join(f"{k} = {v:.4g}" for k, v in opt["settings"].items())

@@ -176,6 +176,28 @@ def test_a_new_installation_is_told_that_its_first_runs_compile_the_kernels(tmp_
     assert kernels_compiled() in (True, False)
 
 
+def test_the_compile_check_reads_numba_cache_dir_where_it_is_set(tmp_path, monkeypatch):
+    """With NUMBA_CACHE_DIR numba keeps a package folder's kernels in a folder of that
+    directory named after the package folder: a new one is a new installation too."""
+    import hashlib
+
+    from fusionstereo.study.runner import kernels_compiled
+    pkg = tmp_path / "pkg" / "cost"
+    pkg.mkdir(parents=True)
+    (pkg / "kernels.py").write_text("")
+    cache = tmp_path / "numba-cache"
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    assert kernels_compiled([tmp_path / "pkg"]) is False
+    (pkg / "__pycache__").mkdir()
+    (pkg / "__pycache__" / "kernels.census-12.py311.nbi").write_bytes(b"")
+    assert kernels_compiled([tmp_path / "pkg"]) is False     # numba reads the other folder
+    # numba's name for it: the folder's name and the SHA-1 of its absolute path
+    mirror = cache / f"cost_{hashlib.sha1(str(pkg).encode()).hexdigest()}"
+    mirror.mkdir(parents=True)
+    (mirror / "kernels.census-12.py311.nbi").write_bytes(b"")
+    assert kernels_compiled([tmp_path / "pkg"]) is True
+
+
 def test_the_compile_note_asks_the_registry_the_study_runs_with(tmp_path, monkeypatch):
     """A study run with a registry of its own is told about that registry's plugins' kernels,
     not the installed ones'."""

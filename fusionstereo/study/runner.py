@@ -44,14 +44,24 @@ def _note(line: str) -> None:
 def kernels_compiled(roots: list[Path] | None = None, reg=None) -> bool | None:
     """Whether numba's cache holds compiled kernels of the plugins below ``roots`` (default:
     the top-level packages of every plugin in ``reg``, the installed registry by default):
-    False on a new installation, whose first runs compile them; None where the cache lives
-    elsewhere (NUMBA_CACHE_DIR, read-only packages) and this cannot tell."""
+    False on a new installation, whose first runs compile them; None where this cannot
+    tell (read-only packages, whose kernels numba caches elsewhere).
+
+    The cache is each package folder's ``__pycache__``, or with NUMBA_CACHE_DIR a folder
+    per package folder in that directory, named as numba names it."""
     if roots is None:
-        if os.environ.get("NUMBA_CACHE_DIR"):
-            return None
         tops = {info.module.partition(".")[0] for info in (reg or get_registry()).all()}
         roots = [Path(sys.modules[t].__file__).parent for t in sorted(tops)
                  if getattr(sys.modules.get(t), "__file__", None)]
+    cache_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if cache_dir:
+        try:
+            from numba.core.caching import _CacheLocator
+        except ImportError:      # numba moved it: say nothing rather than something wrong
+            return None
+        folders = {Path(cache_dir) / _CacheLocator.get_suitable_cache_subpath(str(py))
+                   for r in roots for py in Path(r).rglob("*.py")}
+        return any(any(f.glob("*.nbi")) for f in folders) if folders else None
     roots = [r for r in roots if os.access(r, os.W_OK)]
     if not roots:
         return None
