@@ -243,11 +243,16 @@ def test_compile_parts_are_one_pipeline_per_distinct_cost(registry):
     runs = [r for rs in load_state(study, registry).design.values() for r in rs]
     assert len({json.dumps(r.method, sort_keys=True) for r in runs}) > 3
     parts = compile_parts([r.method for r in runs], registry)
-    assert [list(p["costs"]) for p in parts] == [["ncc"], ["nmi"], ["gsad"]]
-    for p in parts:
-        spec = validate_pipeline(p, registry)
+    assert [p["name"] for p in parts] == ["ncc", "nmi", "gradient-sad", "mix, fuzzy"]
+    for p in parts[:3]:
+        spec = validate_pipeline(p["pipeline"], registry)
+        assert len(spec["costs"]) == 1
         assert spec["support"]["mode"] == "segments" and spec["segmenter"][0] == "slic"
         assert spec["fuser"] is None and spec["refiners"] == []
+    # the stages after the scores: the study's pipeline, its costs played by one it ran
+    rest = parts[3]
+    assert validate_pipeline(rest["pipeline"], registry)["selector"][0] == "fuzzy"
+    assert [t["plugin"] for t in rest["stand_ins"]] == ["ncc", "nmi", "gradient-sad"]
     baseline = {"plugin": "opencv-sgbm", "params": {}}      # no pipeline: nothing to compile
     assert compile_parts([baseline], registry) == []
 
@@ -266,6 +271,13 @@ def test_a_compile_part_runs_on_a_corner_of_the_pair_and_never_raises(registry, 
     bad = dict(task["pipeline"], costs={"no-such-cost": {}})
     [failed] = compile_group(dict(task, pipeline=bad))
     assert "no-such-cost" in failed["error"]
+    # the later stages' part: its costs played by one this worker ran (census), not by the
+    # first stand-in (whose plugin does not exist: it would fail)
+    later = dict(task, pipeline=dict(task["pipeline"], costs={"a": {}, "b": {}},
+                                     fuser={"plugin": "weighted-sum"}),
+                 stand_ins=[{"plugin": "no-such-cost"}, {"plugin": "census"}])
+    assert compile_group(later) == []
+    assert "no-such-cost" in compile_group(dict(later, stand_ins=later["stand_ins"][:1]))[0]["error"]
 
 
 def test_a_new_installation_compiles_its_costs_on_all_workers_and_gets_the_same_numbers(
@@ -277,7 +289,7 @@ def test_a_new_installation_compiles_its_costs_on_all_workers_and_gets_the_same_
     s = run_study(path, tmp_path / "new", executor="processes", workers=2)
     err = capsys.readouterr().err
     assert s.failed == 0
-    assert "compile its numba kernels" in err and "runs, compiling: 2/2" in err
+    assert "compile its numba kernels" in err and "runs, compiling: 3/3" in err
     serial = pd.read_csv(out / "tables" / "runs.csv").set_index("run_id").sort_index()
     other = pd.read_csv(tmp_path / "new" / "tables" / "runs.csv").set_index("run_id").sort_index()
     pd.testing.assert_series_equal(serial["bad1"], other["bad1"])

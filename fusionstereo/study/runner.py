@@ -190,7 +190,7 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
     if kernels_compiled(reg=reg) is False:
         if not quiet:
             _note(f"{label.strip()}: the first runs of this installation compile its numba "
-                  "kernels into the cache, once (1 to 2 minutes on two cores)")
+                  "kernels into the cache, once (about a minute on two cores)")
         if executor.n_workers > 1:
             compile_first(executor, tasks, pending, reg, quiet, label)
     bar = Progress(sum(len(t["runs"]) for t in tasks), label, quiet)
@@ -223,20 +223,20 @@ def execute(state: StudyState, runs: list[Run], store: Store, executor, out: Pat
 
 def compile_first(executor, tasks: list[dict], runs: list[Run], reg, quiet: bool,
                   label: str) -> None:
-    """Before the first runs of a new installation, its workers compile the study's costs
-    between them, one cost per worker at a time (``worker.compile_parts``), on a corner of
-    the first task's pair; the runs then load those kernels from the cache and compile only
-    the stages after the scores. Where the study has one cost, nothing is shared out."""
+    """Before the first runs of a new installation, its workers compile the study's kernels
+    between them, one part (a cost, or the stages after the scores) per worker at a time
+    (``worker.compile_parts``), on a corner of the first task's pair; the runs then load
+    them from the cache."""
     methods = list({canonical(r.method): r.method for r in runs}.values())
     parts = compile_parts(methods, reg)
     if len(parts) < 2:
         return
     first = {k: v for k, v in tasks[0].items() if k != "runs"}
-    work = [dict(first, pipeline=p) for p in parts]
-    bar = Progress(len(work), f"{label.strip()}, compiling", quiet, unit="cost")
+    work = [dict(first, pipeline=p["pipeline"], stand_ins=p.get("stand_ins")) for p in parts]
+    bar = Progress(len(work), f"{label.strip()}, compiling", quiet, unit="part")
     try:
         for i, _ in executor.submit_all(compile_group, work):
-            bar.update(1, now=", ".join(work[i]["pipeline"]["costs"]))
+            bar.update(1, now=parts[i]["name"])
     finally:
         bar.close()
 

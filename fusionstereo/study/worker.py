@@ -100,37 +100,62 @@ def run_group(task: dict) -> list[dict]:
 
 
 def compile_parts(methods: list[dict], reg) -> list[dict]:
-    """The pipelines that compile a study's costs one each: for every distinct (support mode,
-    segmenter, cost plugin) among the fusion ``methods`` ({"plugin", "params"}), the
-    pipeline of that cost alone with its support and segmenter, winner takes all.
+    """The parts that compile a study's kernels between several workers: {"name",
+    "pipeline"}, and for the stages after the scores "stand_ins" too.
+
+    For every distinct (support mode, segmenter, cost plugin) among the pipeline ``methods``
+    ({"plugin", "params"}), the pipeline of that cost alone with its support and segmenter,
+    winner takes all; then, for every distinct set of later stages (fuser, selector,
+    refiners), the whole pipeline with each of its costs played by one of its costs that the
+    worker running the part has compiled already (``stand_ins``), so that those stages
+    compile while the other workers compile the other costs.
 
     On a new installation every worker compiles every kernel before its first run, the same
-    minutes on each core; these parts, one per worker at a time, compile each cost once, and
-    numba's cache (shared by the workers) hands each worker the others' costs."""
-    parts: dict[str, dict] = {}
+    minutes on each core; these parts, one per worker at a time, compile each kernel once,
+    and numba's cache (shared by the workers) hands each worker the others' kernels."""
+    costs: dict[str, dict] = {}
+    rest: dict[str, dict] = {}
     for m in methods:
         # a pipeline matcher's parameters are the pipeline's tables
         if not hasattr(reg.get("matcher", m["plugin"]), "pipeline"):
             continue
-        config = m["params"]
+        config = {k: v for k, v in m["params"].items() if v is not None}
         support = dict(config.get("support") or {})
         seg = config.get("segmenter")
+        tables = []
         for label, table in (config.get("costs") or {}).items():
             table = dict(table or {})
-            key = canonical([support.get("mode"), seg and seg.get("plugin"),
-                             table.get("plugin", label)])
-            parts.setdefault(key, {"support": support, "segmenter": seg, "costs": {label: table}})
-    return list(parts.values())
+            table.setdefault("plugin", label)
+            tables.append(table)
+            key = canonical([support.get("mode"), seg and seg.get("plugin"), table["plugin"]])
+            costs.setdefault(key, {"name": table["plugin"], "pipeline": {
+                "support": support, "segmenter": seg, "costs": {label: table}}})
+        if not tables:
+            continue
+        later = [config.get(k) for k in ("fuser", "selector")] + list(config.get("refiners") or [])
+        names = list(dict.fromkeys(t["plugin"] for t in later if t)) or ["argmax"]
+        key = canonical([support.get("mode"), seg and seg.get("plugin"), names])
+        rest.setdefault(key, {"name": ", ".join(names), "pipeline": config, "stand_ins": tables})
+    return list(costs.values()) + list(rest.values())
+
+
+_held: set = set()      # the cost tables this worker's compile parts have run
 
 
 def compile_group(task: dict) -> list[dict]:
     """Run ``task["pipeline"]`` (a compile part) on a corner of the task's pair, 96 x 128
     pixels and 6 disparities at most: the same image types as the study's runs, so the
-    kernels compiled are the ones they load. Returns [] or, where the part fails (the runs
-    then meet the same error and report it), [{"error": what}]."""
+    kernels compiled are the ones they load. With ``task["stand_ins"]``, every cost is
+    played by the first of them this worker has run. Returns [] or, where the part fails
+    (the runs then meet the same error and report it), [{"error": what}]."""
     if task.get("threads"):
         set_threads(task["threads"])
     reg = get_registry()
+    config = dict(task["pipeline"])
+    if task.get("stand_ins"):
+        held = [t for t in task["stand_ins"] if canonical(t) in _held]
+        table = (held or task["stand_ins"])[0]
+        config["costs"] = {label: dict(table) for label in config["costs"]}
     try:
         pair = _pair(task, reg)
         h, w = min(96, pair.shape[0]), min(128, pair.shape[1])
@@ -138,13 +163,14 @@ def compile_group(task: dict) -> list[dict]:
         corner = StereoPair(np.ascontiguousarray(pair.left[:h, :w]),
                             np.ascontiguousarray(pair.right[:h, :w]),
                             (lo, min(pair.disparities[1], lo + 5)), name=f"{pair.name}-corner")
-        config = dict(task["pipeline"])
         if config.get("segmenter") and "n_segments" in config["segmenter"]:
             config["segmenter"] = dict(config["segmenter"], n_segments=min(
                 int(config["segmenter"]["n_segments"]), h * w // 64))
         Pipeline(config, reg, cache=StageCache(enabled=False)).run(corner)
     except Exception as exc:  # noqa: BLE001 - one line for the runner, as a run's error
         return [{"error": _error(exc)}]
+    if len(config["costs"]) == 1:
+        _held.update(canonical({"plugin": label, **(t or {})}) for label, t in config["costs"].items())
     return []
 
 
