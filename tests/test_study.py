@@ -282,13 +282,22 @@ def test_a_compile_part_runs_on_a_corner_of_the_pair_and_never_raises(registry, 
 
 def test_a_new_installation_compiles_its_costs_on_all_workers_and_gets_the_same_numbers(
         finished, tmp_path, monkeypatch, capsys):
+    from fusionstereo.plugin.registry import get_registry
     from fusionstereo.study import runner
 
     path, out, _ = finished
-    monkeypatch.setattr(runner, "kernels_compiled", lambda roots=None, reg=None: False)
-    s = run_study(path, tmp_path / "new", executor="processes", workers=2)
+    asked = []
+
+    def new_installation(roots=None, reg=None):
+        asked.append(reg)
+        return False
+
+    monkeypatch.setattr(runner, "kernels_compiled", new_installation)
+    reg = get_registry()
+    s = run_study(path, tmp_path / "new", reg=reg, executor="processes", workers=2)
     err = capsys.readouterr().err
     assert s.failed == 0
+    assert asked and all(r is reg for r in asked)        # the study's registry is the one asked
     assert "compile its numba kernels" in err and "runs, compiling: 3/3" in err
     serial = pd.read_csv(out / "tables" / "runs.csv").set_index("run_id").sort_index()
     other = pd.read_csv(tmp_path / "new" / "tables" / "runs.csv").set_index("run_id").sort_index()
