@@ -56,7 +56,7 @@ def kernels_compiled(roots: list[Path] | None = None, reg=None) -> bool | None:
     cache_dir = os.environ.get("NUMBA_CACHE_DIR")
     if cache_dir:
         try:
-            # numba's private locator, here only: a numba that moved it costs the check alone
+            # numba's own naming of its cache folders (a private class): here, where it serves
             from numba.core.caching import _CacheLocator
         except ImportError:      # numba moved it: say nothing rather than something wrong
             return None

@@ -133,7 +133,7 @@ def compile_parts(methods: list[dict], reg) -> list[dict]:
         if not tables:
             continue
         later = [config.get(k) for k in ("fuser", "selector")] + list(config.get("refiners") or [])
-        names = list(dict.fromkeys(t["plugin"] for t in later if t)) or ["argmax"]
+        names = list(dict.fromkeys(str(t.get("plugin")) for t in later if t)) or ["argmax"]
         key = canonical([support.get("mode"), seg and seg.get("plugin"), names])
         rest.setdefault(key, {"name": ", ".join(names), "pipeline": config, "stand_ins": tables})
     return list(costs.values()) + list(rest.values())
@@ -170,7 +170,8 @@ def compile_group(task: dict) -> list[dict]:
     except Exception as exc:  # noqa: BLE001 - one line for the runner, as a run's error
         return [{"error": _error(exc)}]
     if len(config["costs"]) == 1:
-        _held.update(canonical({"plugin": label, **(t or {})}) for label, t in config["costs"].items())
+        [(label, table)] = config["costs"].items()
+        _held.add(canonical({"plugin": label, **(table or {})}))
     return []
 
 
