@@ -363,8 +363,8 @@ def _region_pmi(cells, flat, start, stop, bins, joint, ha, hb, logtab, plane, se
     log p(a, b) / (p(a) p(b)) = log c_ab + log m - log c_a - log c_b, in ``val``; the pixels
     then only look their cell up. A region has never more distinct cells than pixels, and
     far fewer in segments of uniform colour. The histograms are zeroed after use through
-    the same list. A cell's two bins come from tables (``ca``, ``cb``): dividing by a bin
-    count known only at run time took a fifth of the region's time.
+    the same list. A cell's two bins come from tables (``ca``, ``cb``) rather than from a
+    division by the bin count, which is known only at run time.
 
     plane: the H W plane flat, written at the pixels' flat indices ``flat``."""
     S = bins * bins
