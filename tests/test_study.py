@@ -277,7 +277,8 @@ def test_a_compile_part_runs_on_a_corner_of_the_pair_and_never_raises(registry, 
                                      fuser={"plugin": "weighted-sum"}),
                  stand_ins=[{"plugin": "no-such-cost"}, {"plugin": "census"}])
     assert compile_group(later) == []
-    assert "no-such-cost" in compile_group(dict(later, stand_ins=later["stand_ins"][:1]))[0]["error"]
+    [failed] = compile_group(dict(later, stand_ins=later["stand_ins"][:1]))
+    assert "no-such-cost" in failed["error"]
 
 
 def test_a_new_installation_compiles_its_costs_on_all_workers_and_gets_the_same_numbers(
