@@ -394,7 +394,8 @@ def _region_pmi(cells, flat, start, stop, bins, joint, ha, hb, logtab, plane, se
             cell = seen[q]
             if cell == S:
                 continue
-            val[cell] = (logtab[joint[cell]] + lc - logtab[ha[ca[cell]]] - logtab[hb[cb[cell]]]) * inv
+            val[cell] = (logtab[joint[cell]] + lc - logtab[ha[ca[cell]]]
+                         - logtab[hb[cb[cell]]]) * inv
         for j in range(start, stop):
             plane[flat[j]] = val[cells[j - start]]
     for q in range(u):
