@@ -255,6 +255,9 @@ def test_compile_parts_are_one_pipeline_per_distinct_cost(registry):
     assert [t["plugin"] for t in rest["stand_ins"]] == ["ncc", "nmi", "gradient-sad"]
     baseline = {"plugin": "opencv-sgbm", "params": {}}      # no pipeline: nothing to compile
     assert compile_parts([baseline], registry) == []
+    # parameters that make no pipeline: no parts, and no error before the runs report it
+    odd = {"plugin": "fusion", "params": {"costs": {"ncc": "not a table"}}}
+    assert compile_parts([odd], registry) == []
 
 
 def test_a_compile_part_runs_on_a_corner_of_the_pair_and_never_raises(registry, tmp_path):

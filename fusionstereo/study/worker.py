@@ -17,9 +17,10 @@ import numpy as np
 from ..matching.cache import StageCache
 from ..matching.conditions import apply_condition
 from ..matching.metrics import evaluate_pair
-from ..matching.pipeline import Pipeline
+from ..matching.pipeline import Pipeline, validate_pipeline
 from ..matching.threads import set_threads
 from ..matching.types import StereoPair
+from ..plugin.errors import FusionStereoError
 from ..plugin.registry import get_registry
 from .schema import canonical
 
@@ -116,10 +117,15 @@ def compile_parts(methods: list[dict], reg) -> list[dict]:
     costs: dict[str, dict] = {}
     rest: dict[str, dict] = {}
     for m in methods:
-        # a pipeline matcher's parameters are the pipeline's tables
+        # a pipeline matcher's parameters are the pipeline's tables; a matcher whose are not
+        # has no parts (its runs compile as they always did)
         if not hasattr(reg.get("matcher", m["plugin"]), "pipeline"):
             continue
         config = {k: v for k, v in m["params"].items() if v is not None}
+        try:
+            validate_pipeline(config, reg)
+        except FusionStereoError:
+            continue
         support = dict(config.get("support") or {})
         seg = config.get("segmenter")
         tables = []
