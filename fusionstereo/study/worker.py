@@ -123,25 +123,22 @@ def compile_parts(methods: list[dict], reg) -> list[dict]:
             continue
         config = {k: v for k, v in m["params"].items() if v is not None}
         try:
-            validate_pipeline(config, reg)
+            # the stages' plugin names, resolved (a cost's defaults to its label)
+            spec = validate_pipeline(config, reg)
         except FusionStereoError:
             continue
-        support = dict(config.get("support") or {})
-        seg = config.get("segmenter")
+        support, seg = dict(config.get("support") or {}), config.get("segmenter")
+        where = [spec["support"]["mode"], spec["segmenter"] and spec["segmenter"][0]]
         tables = []
-        for label, table in (config.get("costs") or {}).items():
-            table = dict(table or {})
-            table.setdefault("plugin", label)
+        for label, (name, _) in spec["costs"].items():
+            table = dict(config["costs"][label] or {}, plugin=name)
             tables.append(table)
-            key = canonical([support.get("mode"), seg and seg.get("plugin"), table["plugin"]])
-            costs.setdefault(key, {"name": table["plugin"], "pipeline": {
+            costs.setdefault(canonical([*where, name]), {"name": name, "pipeline": {
                 "support": support, "segmenter": seg, "costs": {label: table}}})
-        if not tables:
-            continue
-        later = [config.get(k) for k in ("fuser", "selector")] + list(config.get("refiners") or [])
-        names = list(dict.fromkeys(str(t.get("plugin")) for t in later if t)) or ["argmax"]
-        key = canonical([support.get("mode"), seg and seg.get("plugin"), names])
-        rest.setdefault(key, {"name": ", ".join(names), "pipeline": config, "stand_ins": tables})
+        later = [spec["fuser"], spec["selector"], *spec["refiners"]]
+        names = list(dict.fromkeys(name for name, _ in filter(None, later)))
+        rest.setdefault(canonical([*where, names]), {"name": ", ".join(names), "pipeline": config,
+                                                     "stand_ins": tables})
     return list(costs.values()) + list(rest.values())
 
 
