@@ -57,6 +57,15 @@ def _root(forest, p):
 
 
 @njit(cache=True, nogil=True)
+def _join(forest, size, a, b):
+    """Join the regions of roots a and b under the lesser root, which it returns."""
+    r, o = min(a, b), max(a, b)
+    forest[o] = r
+    size[r] = size[a] + size[b]
+    return r
+
+
+@njit(cache=True, nogil=True)
 def merge(edges, weights, n, scale, min_size):
     """Labels (n intp, 0 .. regions - 1 in the order of their first pixel) of the graph's
     merge at ``scale`` (the paper's k on 8-bit levels: k / 255 on [0, 1] levels), then the
@@ -74,17 +83,12 @@ def merge(edges, weights, n, scale, min_size):
         ta = np.float32(inner[a] + k / size[a])
         tb = np.float32(inner[b] + k / size[b])
         if weights[e] < min(ta, tb):
-            r, o = min(a, b), max(a, b)
-            forest[o] = r
-            size[r] = size[a] + size[b]
-            inner[r] = weights[e]
+            inner[_join(forest, size, a, b)] = weights[e]
     for e in range(weights.size):
         a = _root(forest, edges[e, 0])
         b = _root(forest, edges[e, 1])
         if a != b and (size[a] < min_size or size[b] < min_size):
-            r, o = min(a, b), max(a, b)
-            forest[o] = r
-            size[r] = size[a] + size[b]
+            _join(forest, size, a, b)
     # a region's root is its least pixel index: numbering the roots as the raster scan
     # meets them numbers the regions by their first pixel
     label = np.full(n, -1, np.intp)
