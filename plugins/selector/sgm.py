@@ -76,33 +76,39 @@ def quantise_costs(sim, scale, out):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _path_step(C, S, y, x, prev, cur, k, xp, xc, p1, p2):
-    """cur[k, xc, d] = C[y, x, d] + min(p[d], p[d -+ 1] + p1, min(p) + p2) - min(p), where
-    p = prev[k, xp], added to S[y, x, d]. prev and cur are int16, padded (entry d + 1;
-    entries 0 and D + 1 are PAD).
+def _path_step(C, S, y, x, prev, cur, k, xp, xc, p1, p2, m):
+    """cur[k, xc, d] = C[y, x, d] + min(p[d], p[d -+ 1] + p1, m + p2) - m, where
+    p = prev[k, xp] and m = min(p), added to S[y, x, d]; returns min(cur[k, xc]). prev and
+    cur are int16, padded (entry d + 1; entries 0 and D + 1 are PAD).
 
-    It indexes the whole arrays: views of their rows, made at every step, made the paths
-    30 to 40 % slower (51 to 128 disparities)."""
+    The minimum of the new path costs is taken as they are made, for the next step: a pass
+    of its own over them lay on the chain of dependent steps along the path (5 to 10 % of
+    the horizontal paths' time). It indexes the whole arrays: views of their rows, made at
+    every step, made the paths 30 to 40 % slower (51 to 128 disparities)."""
     D = C.shape[2]
-    m = prev[k, xp, 1]
-    for d in range(D):
-        m = min(m, prev[k, xp, d + 1])
     jump = np.int16(m + p2)
+    low = np.int16(PAD)
     for d in range(D):
         best = min(min(prev[k, xp, d + 1], jump),
                    np.int16(min(prev[k, xp, d], prev[k, xp, d + 2]) + p1))
         v = np.int16(np.int16(C[y, x, d]) + best - m)
         cur[k, xc, d + 1] = v
+        low = min(low, v)
         S[y, x, d] = np.uint16(S[y, x, d] + v)
+    return low
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _path_start(C, S, y, x, cur, k, xc):
+    """A path's first pixel: its path costs are its costs; returns their minimum."""
     D = C.shape[2]
+    low = np.int16(PAD)
     for d in range(D):
         v = np.int16(C[y, x, d])
         cur[k, xc, d + 1] = v
+        low = min(low, v)
         S[y, x, d] = np.uint16(S[y, x, d] + v)
+    return low
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -117,32 +123,35 @@ def horizontal_paths(C, S, p1, p2):
         y0, y1 = b * BLOCK, min(H, b * BLOCK + BLOCK)
         prev = np.full((BLOCK, 1, D + 2), PAD, np.int16)
         cur = np.full((BLOCK, 1, D + 2), PAD, np.int16)
+        low = np.empty(BLOCK, np.int16)
         for y in range(y0, y1):
             S[y] = 0
         for step in (1, -1):
             x = 0 if step == 1 else W - 1
             for y in range(y0, y1):
-                _path_start(C, S, y, x, cur, y - y0, 0)
+                low[y - y0] = _path_start(C, S, y, x, cur, y - y0, 0)
             for i in range(1, W):
                 prev, cur = cur, prev
                 x += step
                 for y in range(y0, y1):
-                    _path_step(C, S, y, x, prev, cur, y - y0, 0, 0, p1, p2)
+                    low[y - y0] = _path_step(C, S, y, x, prev, cur, y - y0, 0, 0, p1, p2,
+                                             low[y - y0])
             prev, cur = cur, prev
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _sweep_row(C, S, y, first, prev, cur, dirs, p1, p2):
+def _sweep_row(C, S, y, first, prev, cur, lows, lowc, dirs, p1, p2):
     """One row of the vertical and diagonal paths of a sweep: for each pixel, the paths
-    coming from the previous row (pixels x + dirs[k] of ``prev[k]``)."""
+    coming from the previous row (pixels x + dirs[k] of ``prev[k]``, whose minima are
+    ``lows[k]``; this row's go to ``cur`` and ``lowc``)."""
     W = C.shape[1]
     for x in prange(W):
         for k in range(dirs.size):
             xp = x + dirs[k]
             if first or xp < 0 or xp >= W:
-                _path_start(C, S, y, x, cur, k, x)
+                lowc[k, x] = _path_start(C, S, y, x, cur, k, x)
             else:
-                _path_step(C, S, y, x, prev, cur, k, xp, x, p1, p2)
+                lowc[k, x] = _path_step(C, S, y, x, prev, cur, k, xp, x, p1, p2, lows[k, xp])
 
 
 @njit(cache=True, nogil=True)
@@ -152,10 +161,13 @@ def vertical_paths(C, S, p1, p2, down, dirs):
     H, W, D = C.shape
     prev = np.full((dirs.size, W, D + 2), PAD, np.int16)
     cur = np.full((dirs.size, W, D + 2), PAD, np.int16)
+    lows = np.empty((dirs.size, W), np.int16)
+    lowc = np.empty((dirs.size, W), np.int16)
     for i in range(H):
         y = i if down else H - 1 - i
-        _sweep_row(C, S, y, i == 0, prev, cur, dirs, p1, p2)
+        _sweep_row(C, S, y, i == 0, prev, cur, lows, lowc, dirs, p1, p2)
         prev, cur = cur, prev
+        lows, lowc = lowc, lows
 
 
 @njit(cache=True, nogil=True, parallel=True)
