@@ -184,6 +184,7 @@ def winners(S, ds, defined, ratio, diagonal):
     right = np.full((H, W), np.nan, np.float32)
     around = np.full((3, H, W), np.nan, np.float32)
     for y in prange(H):
+        kept = np.empty(D + 2, np.uint16)
         for x in range(W):
             if not defined[y, x]:
                 continue
@@ -195,11 +196,16 @@ def winners(S, ds, defined, ratio, diagonal):
             while s[arg] != best:
                 arg += 1
             if ratio > 0:
-                # one loop over every d, the winner's neighbours masked: it vectorises, where
-                # two loops over the ranges either side of them ran mostly in scalar tails
+                # the sums copied with the winner and its neighbours overwritten, then one
+                # plain minimum: a select per entry in the loop (the winner's neighbours
+                # masked by index) ran at scalar speed, 3 x this; two loops over the ranges
+                # either side of them ran mostly in scalar tails
+                for d in range(D):
+                    kept[d + 1] = s[d]
+                kept[arg] = kept[arg + 1] = kept[arg + 2] = np.uint16(65535)
                 second = np.uint16(65535)
                 for d in range(D):
-                    second = min(second, s[d] if abs(d - arg) > 1 else np.uint16(65535))
+                    second = min(second, kept[d + 1])
                 if not np.float64(best) * (1.0 + ratio) < np.float64(second):
                     continue
             left[y, x] = ds[arg]
