@@ -12,7 +12,7 @@ from fusionstereo.matching.support import by_label
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _lr_consistent(dl, dr, threshold, out):
+def _lr_checked(dl, dr, threshold, out):
     H, W = dl.shape
     t = np.float32(threshold)
     for y in prange(H):
@@ -24,20 +24,25 @@ def _lr_consistent(dl, dr, threshold, out):
                 if 0 <= xr < W:
                     back = dr[y, np.int64(xr)]
                     ok = (not np.isnan(back)) and abs(back - v) <= t
-            out[y, x] = ok
+            out[y, x] = v if ok else np.float32(np.nan)
 
 
-def lr_consistent(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
-    """Mask of left pixels whose disparity the right map confirms within ``threshold``.
+def lr_checked(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
+    """``dl`` where the right map confirms it within ``threshold``, NaN elsewhere.
 
     Left x with disparity d lands on right x - d (rounded half to even); a pixel landing
     outside the right image, or on an unknown right disparity, is not confirmed.
-    dl, dr: H x W float32, NaN unknown; returns H x W bool.
+    dl, dr: H x W float32, NaN unknown; returns H x W float32.
     """
-    out = np.empty(dl.shape, np.bool_)
-    _lr_consistent(np.ascontiguousarray(dl, np.float32), np.ascontiguousarray(dr, np.float32),
-                   float(threshold), out)
+    out = np.empty(dl.shape, np.float32)
+    _lr_checked(np.ascontiguousarray(dl, np.float32), np.ascontiguousarray(dr, np.float32),
+                float(threshold), out)
     return out
+
+
+def lr_consistent(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
+    """Mask (H x W bool) of the left pixels whose disparity ``lr_checked`` keeps."""
+    return ~np.isnan(lr_checked(dl, dr, threshold))
 
 
 class LRCheck(Refiner):
@@ -49,10 +54,8 @@ class LRCheck(Refiner):
     parameters = {"threshold": Param(float, 1.0, "largest |d_L - d_R| kept, pixels", min=0.0)}
 
     def refine(self, disparity, context):
-        dr = context.right_disparity()
-        out = disparity.copy()
-        out[~lr_consistent(disparity, dr, self.threshold)] = np.nan
-        return out
+        # one pass: a mask, then a copy and a masked store, took 1.4 x as long
+        return lr_checked(disparity, context.right_disparity(), self.threshold)
 
 
 @njit(cache=True)

@@ -259,7 +259,10 @@ class Pipeline:
             ctx = RefineContext(pair, seg, right_disparity, seed=self.seed,
                                 extras={"scores": scores, "inputs": inputs})
             for r in self.refiners:
-                disp = r.refine(disp, ctx).astype(np.float32)
+                out = r.refine(disp, ctx)
+                # a copy only where the refiner handed back its input or another type: the
+                # copy of every refiner's new array was counted in its stage's time
+                disp = out.astype(np.float32, copy=out is disp)
                 lap(f"refine:{r.name}")
         extras.update(segmentation=seg, n_segments=None if seg is None else seg.n,
                       costs={label: c.name for label, c in self.costs.items()})
