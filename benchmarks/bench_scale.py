@@ -1,6 +1,7 @@
 """How the default pipeline's time grows with the pair, and a 6-megapixel pair in memory.
 
-    python benchmarks/bench_scale.py [--skip-full] [--scene motorcycle|natural|synthetic]
+    python benchmarks/bench_scale.py [--skip-full] [--one-thread]
+                                     [--scene motorcycle|natural|synthetic]
                                      # exit 1 if a target is missed
 
 Growth: one scene at five sizes, 585 x 395 to 1482 x 1000 pixels (Motorcycle's 741 x 500
@@ -11,10 +12,13 @@ an untimed one of the same size, as in a study) is fitted as a power of the quan
 work grows with: pixels x disparities for the stages that fill or read a cost volume (score,
 fuse, select), pixels for the others (refiners), pixels per SLIC run for segment (where
 SLIC's first count misses the request by more than 10 %, which the picture decides and not
-its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1. With
-two threads the volume stages grow more slowly than their work (0.82 to 0.94 here), as the
-second core's share rises with the size on this memory-bound machine; NUMBA_NUM_THREADS=1
-fits the work alone.
+its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1.
+
+The verdict is on all of the machine's threads, as a match runs. ``--one-thread`` also fits
+the growth on one thread (numba's and OpenCV's), printed after it and not judged: that is the
+work's own growth, free of what the second core adds, which on this shared host changes from
+run to run (two threads were 1.3 to 1.6 x faster than one in one run, 1.8 to 2.2 x in
+another, at the same five sizes).
 
 The scene (``--scene``): ``natural`` (the default) is one picture, the seeded dataset's
 planes with ``texture='natural'`` (the power spectrum of natural images, which resampling
@@ -185,41 +189,21 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
     return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs]
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--skip-full", action="store_true", help="growth only")
-    ap.add_argument("--scene", default="natural", choices=("motorcycle", "natural", "synthetic"),
-                    help="the scene grown (default: natural)")
-    args = ap.parse_args()
-    scene = args.scene
-    print(f"scene: {scene}")
-    Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene=scene))   # load kernels
-    print(f"threads: {numba.get_num_threads()} (NUMBA_NUM_THREADS=1 fits the work alone, free of "
-          "the second core's share, which grows with the size)")
-    sizes, slic_counts = [], []
-    table = stage_times(SCALES, scene)
-    for s, row in zip(SCALES, table):
-        pair = resampled(s, scene=scene)
-        n, d = pair.shape[0] * pair.shape[1], pair.disparities[1] - pair.disparities[0] + 1
-        sizes.append((n, d))
-        first, runs = slic_runs(pair)
-        slic_counts.append(runs)
-        print(f"scale {s:4.2f}: {pair.shape[1]} x {pair.shape[0]}, {d} disparities, "
-              f"{sum(row.values()):.2f} s; unknown after the left-right check "
-              f"{100 * unknown_share(pair):.1f} %; SLIC's first count {first}, "
-              f"{runs} run{'s' if runs > 1 else ''}")
+def fit(table, sizes, slic_counts, label: str) -> tuple[bool, dict]:
+    """Print each stage's exponent over the sizes; (every stage within 1.0 +- 0.1, the fits
+    as (volume stage, polyfit coefficients))."""
     stages = list(table[0])
-    print("\nseconds per stage: " + ", ".join(stages))
+    print(f"\nseconds per stage, {label}: " + ", ".join(stages))
     for s_, row in zip(SCALES, table):
         print(f"  {s_:4.2f}: " + "  ".join(f"{row[k]:.4f}" for k in stages))
     n = np.array([a for a, _ in sizes], float)
     nd = np.array([a * b for a, b in sizes], float)
-    print(f"\npixels x disparities span {nd.max() / nd.min():.1f} x; pixels {n.max() / n.min():.1f} x\n")
-    print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on the measure its work grows with)")
+    print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on "
+          "the measure its work grows with)")
     ok, fits = True, {}
-    for stage in table[0]:
+    for stage in stages:
         t = np.array([row[stage] for row in table])
-        label = stage
+        name = stage
         if stage == "segment":
             # the count correction's second run is decided by the picture, not by its size:
             # the stage's work is pixels x SLIC's runs, its growth judged on the time per run
@@ -227,7 +211,7 @@ def main() -> int:
                 e_raw = float(np.polyfit(np.log(n), np.log(t), 1)[0])
                 print(f"{'segment, the whole stage':28s} {'':18s} {e_raw:10.2f}   not judged: "
                       f"SLIC runs {', '.join(map(str, slic_counts))} times at the five sizes")
-            t, label = t / np.array(slic_counts, float), "segment per SLIC run"
+            t, name = t / np.array(slic_counts, float), "segment per SLIC run"
         e_nd = float(np.polyfit(np.log(nd), np.log(t), 1)[0])
         e_n = float(np.polyfit(np.log(n), np.log(t), 1)[0])
         volume = stage in VOLUME_STAGES
@@ -236,8 +220,51 @@ def main() -> int:
         fits[stage] = (volume, np.polyfit(np.log(x), np.log(t), 1))
         met = abs(e - 1.0) <= 0.1
         ok &= met
-        print(f"{label:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
+        print(f"{name:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
               f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}")
+    return ok, fits
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--skip-full", action="store_true", help="growth only")
+    ap.add_argument("--one-thread", action="store_true",
+                    help="also fit the growth on one thread (reported, not judged)")
+    ap.add_argument("--scene", default="natural", choices=("motorcycle", "natural", "synthetic"),
+                    help="the scene grown (default: natural)")
+    args = ap.parse_args()
+    scene = args.scene
+    print(f"scene: {scene}")
+    Pipeline(DEFAULT(), cache=StageCache(enabled=False)).run(resampled(0.25, scene=scene))   # load kernels
+    threads, cv_threads = numba.get_num_threads(), cv2.getNumThreads()
+    sizes, slic_counts = [], []
+    for s in SCALES:
+        pair = resampled(s, scene=scene)
+        n, d = pair.shape[0] * pair.shape[1], pair.disparities[1] - pair.disparities[0] + 1
+        sizes.append((n, d))
+        first, runs = slic_runs(pair)
+        slic_counts.append(runs)
+        print(f"scale {s:4.2f}: {pair.shape[1]} x {pair.shape[0]}, {d} disparities; unknown after "
+              f"the left-right check {100 * unknown_share(pair):.1f} %; SLIC's first count "
+              f"{first}, {runs} run{'s' if runs > 1 else ''}")
+    every = stage_times(SCALES, scene)
+    nd = np.array([a * b for a, b in sizes], float)
+    n = np.array([a for a, _ in sizes], float)
+    print(f"\npixels x disparities span {nd.max() / nd.min():.1f} x; "
+          f"pixels {n.max() / n.min():.1f} x")
+    ok, fits = fit(every, sizes, slic_counts, f"{threads} thread{'s' if threads > 1 else ''}")
+    if args.one_thread and threads > 1:
+        # the work's own growth: every stage on one thread (numba's and OpenCV's)
+        numba.set_num_threads(1)
+        cv2.setNumThreads(1)
+        try:
+            one = stage_times(SCALES, scene)
+        finally:
+            numba.set_num_threads(threads)
+            cv2.setNumThreads(cv_threads)
+        fit(one, sizes, slic_counts, "one thread (reported, not judged)")
+        print(f"  one match on one thread against {threads}, per size: " + ", ".join(
+            f"{sum(a.values()) / sum(b.values()):.2f} x" for a, b in zip(one, every)))
     if args.skip_full:
         return 0 if ok else 1
     print(f"\nfull size: the {scene} scene at 4 x, in a new process ...")
