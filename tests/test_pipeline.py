@@ -197,9 +197,9 @@ def test_sgm_padded_disparities_change_no_result(seed, monkeypatch):
 
 def test_sgm_padding_rule():
     from fusionstereo_plugins.selector.sgm import padded
-    # whole vectors kept; a remainder of 1 or 2 kept; 3 or more rounded up to 16
-    assert [padded(k) for k in (16, 17, 18, 19, 51, 64, 66, 75, 79, 256)] == \
-        [16, 17, 18, 32, 64, 64, 66, 80, 80, 256]
+    # whole pairs of vectors kept; a remainder of 1 or 2 kept; 3 or more rounded up to 32
+    assert [padded(k) for k in (16, 32, 33, 34, 35, 51, 64, 66, 75, 80, 112, 256)] == \
+        [32, 32, 33, 34, 64, 64, 64, 66, 96, 96, 128, 256]
 
 
 @pytest.mark.parametrize("paths", [4, 8])

@@ -20,15 +20,17 @@ from .wta import best_of
 
 COST_SCALE = 255           # the cost of similarity 0 (and of an undefined score)
 PAD = np.int16(30000)      # pads the path costs beyond the disparity range (they stay < 400)
-LANES = 16                 # int16 entries in a 256-bit vector register
+LANES = 32                 # int16 entries in the two 256-bit registers of a vectorised step
 
 
 def padded(n: int) -> int:
     """The disparities held per pixel for ``n``: the next multiple of LANES unless ``n`` is
-    0 to 2 past one. The loops over disparities then have no scalar remainder, which at 51
-    or 63 disparities took as long as the vector part (1.0 ns a cell against 0.55 at 64):
-    SGM with padding takes 0.6 to 0.9 of the time without, 40 to 130 disparities, where the
-    remainder is 3 or more, and 1.0 to 1.24 where it is 1 or 2.
+    0 to 2 past one. LLVM vectorises the loops over disparities two registers (32 entries)
+    per iteration and leaves the remainder to scalar code, which at 51 or 63 disparities
+    took as long as the vector part; a remainder of one register (16 entries, as at 80 or
+    112 disparities) did too. SGM's select with padding takes 0.52 to 0.87 of the time
+    without at 16 to 200 disparities where the remainder is 3 or more (0.62 to 0.69 at 75,
+    79, 81, 102 and 112), and the same where it is 0 to 2 (33, 64, 96, 128, 160, 256).
 
     The entries beyond ``n`` are disparities that cost COST_SCALE, the most a cost can be,
     at every pixel, and they change no path cost of a real one: along a path, an entry
