@@ -28,9 +28,10 @@ def padded(n: int) -> int:
     0 to 2 past one. LLVM vectorises the loops over disparities two registers (32 entries)
     per iteration and leaves the remainder to scalar code, which at 51 or 63 disparities
     took as long as the vector part; a remainder of one register (16 entries, as at 80 or
-    112 disparities) did too. SGM's select with padding takes 0.52 to 0.87 of the time
-    without at 16 to 200 disparities where the remainder is 3 or more (0.62 to 0.69 at 75,
-    79, 81, 102 and 112), and the same where it is 0 to 2 (33, 64, 96, 128, 160, 256).
+    112 disparities) did too. Side by side with the earlier rule (a multiple of 16, or none
+    where 0 to 2 past one), SGM's select takes 0.62 to 0.69 of the time at 75, 79, 81, 102
+    and 112 disparities, 0.52 at 16, 0.69 at 48 and 0.83 at 200; 51 disparities, 64 under
+    either rule, ran at 0.87, the noise of those measurements.
 
     The entries beyond ``n`` are disparities that cost COST_SCALE, the most a cost can be,
     at every pixel, and they change no path cost of a real one: along a path, an entry
