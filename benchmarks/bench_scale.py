@@ -189,15 +189,14 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
     return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs]
 
 
-def fit(table, sizes, slic_counts, label: str) -> tuple[bool, dict]:
-    """Print each stage's exponent over the sizes; (every stage within 1.0 +- 0.1, the fits
-    as (volume stage, polyfit coefficients))."""
+def fit(table, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
+    """Print each stage's exponent over the sizes (``n`` pixels, ``nd`` pixels x disparities
+    per size); (every stage within 1.0 +- 0.1, the fits as (volume stage, polyfit
+    coefficients))."""
     stages = list(table[0])
     print(f"\nseconds per stage, {label}: " + ", ".join(stages))
     for s_, row in zip(SCALES, table):
         print(f"  {s_:4.2f}: " + "  ".join(f"{row[k]:.4f}" for k in stages))
-    n = np.array([a for a, _ in sizes], float)
-    nd = np.array([a * b for a, b in sizes], float)
     print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on "
           "the measure its work grows with)")
     ok, fits = True, {}
@@ -252,7 +251,7 @@ def main() -> int:
     n = np.array([a for a, _ in sizes], float)
     print(f"\npixels x disparities span {nd.max() / nd.min():.1f} x; "
           f"pixels {n.max() / n.min():.1f} x")
-    ok, fits = fit(every, sizes, slic_counts, f"{threads} thread{'s' if threads > 1 else ''}")
+    ok, fits = fit(every, n, nd, slic_counts, f"{threads} thread{'s' if threads > 1 else ''}")
     if args.one_thread and threads > 1:
         # the work's own growth: every stage on one thread (numba's and OpenCV's)
         numba.set_num_threads(1)
@@ -262,7 +261,7 @@ def main() -> int:
         finally:
             numba.set_num_threads(threads)
             cv2.setNumThreads(cv_threads)
-        fit(one, sizes, slic_counts, "one thread (reported, not judged)")
+        fit(one, n, nd, slic_counts, "one thread (reported, not judged)")
         print(f"  one match on one thread against {threads}, per size: " + ", ".join(
             f"{sum(a.values()) / sum(b.values()):.2f} x" for a, b in zip(one, every)))
     if args.skip_full:
