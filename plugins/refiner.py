@@ -13,18 +13,19 @@ from fusionstereo.matching.support import by_label
 
 @njit(cache=True, nogil=True, parallel=True)
 def _lr_checked(dl, dr, threshold, out):
+    # no branch per pixel: a NaN disparity lands nowhere (every comparison with NaN is
+    # false) and a NaN right value fails the distance test, so one select decides; with
+    # the tests nested, 1.3 x the time on random maps
     H, W = dl.shape
     t = np.float32(threshold)
     for y in prange(H):
+        a, b, o = dl[y], dr[y], out[y]
         for x in range(W):
-            v = dl[y, x]
-            ok = False
-            if not np.isnan(v):
-                xr = np.rint(np.float64(x) - np.float64(v))
-                if 0 <= xr < W:
-                    back = dr[y, np.int64(xr)]
-                    ok = (not np.isnan(back)) and abs(back - v) <= t
-            out[y, x] = v if ok else np.float32(np.nan)
+            v = a[x]
+            xr = np.rint(np.float64(x) - np.float64(v))
+            inside = (xr >= 0.0) & (xr < W)
+            back = b[np.int64(xr) if inside else 0]
+            o[x] = v if inside & (abs(back - v) <= t) else np.float32(np.nan)
 
 
 def lr_checked(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
