@@ -299,7 +299,7 @@ def lcg_jump(n):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
+def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed, confidence=1.0):
     """RANSAC plane d = a x + b y + c per segment, refit by least squares on the inliers.
 
     Segments run in parallel. One generator serves them all in segment order, three draws
@@ -307,10 +307,18 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
     there (a jump ahead over the fitted segments before it): the planes do not depend on
     the number of threads.
 
-    Returns (n, 4): a, b, c, inlier fraction (0 where no plane was fitted).
+    A segment stops after N = log(1 - confidence) / log(1 - w^3) hypotheses (at most
+    ``iters``), w the best inlier fraction so far: the chance that none of N samples was
+    three inliers is then below 1 - confidence (Fischler and Bolles 1981;
+    Hartley and Zisserman, section 4.7.1). ``confidence`` 1: all ``iters`` hypotheses, unless
+    one has every known pixel as an inlier (a later one replaces the best only with more).
+    Each segment's generator still starts where ``iters`` draws of those before would leave
+    it, so a segment's plane does not depend on how early the others stopped.
+
+    Returns (n, 5): a, b, c, inlier fraction, hypotheses drawn (0 where no plane was fitted).
     """
     W = disp.shape[1]
-    planes = np.zeros((n, 4))
+    planes = np.zeros((n, 5))
     known = np.zeros(n, np.int64)
     flat = disp.reshape(-1)
     for s in prange(n):
@@ -345,7 +353,11 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
                 xs[i], ys[i], ds[i] = p - y * W, y, v
                 i += 1
         best_in, ba, bb, bc = -1, 0.0, 0.0, 0.0
-        for _ in range(iters):
+        need = iters
+        log_miss = np.log(1.0 - confidence) if confidence < 1.0 else -np.inf
+        done = 0
+        while done < need:
+            done += 1
             state = state * LCG_A + LCG_C
             i0 = np.int64((state >> np.uint64(33)) % np.uint64(k))
             state = state * LCG_A + LCG_C
@@ -368,6 +380,11 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
                     cnt += 1
             if cnt > best_in:
                 best_in, ba, bb, bc = cnt, a, b, c
+                w3 = (cnt / k) ** 3
+                if w3 >= 1.0:
+                    need = 0
+                elif log_miss > -np.inf:
+                    need = min(iters, np.int64(np.ceil(log_miss / np.log(1.0 - w3))))
         # least squares on the inliers of the best hypothesis, in coordinates from the
         # segment's first known pixel (the normal equations are then well conditioned)
         xr, yr = xs[0], ys[0]
@@ -397,6 +414,7 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed):
             bc = c0 - ba * xr - bb * yr
         planes[s, 0], planes[s, 1], planes[s, 2] = ba, bb, bc
         planes[s, 3] = best_in / m
+        planes[s, 4] = done
     return planes
 
 
@@ -432,7 +450,11 @@ class PlaneFit(Refiner):
     summary = "robust (RANSAC) plane per segment replaces outliers or the whole segment"
     parameters = {
         "threshold": Param(float, 1.0, "inlier distance to the plane, pixels", min=0.0),
-        "iterations": Param(int, 100, "RANSAC hypotheses per segment", min=1),
+        "iterations": Param(int, 100, "RANSAC hypotheses per segment, at most", min=1),
+        "confidence": Param(float, 1.0, "stop a segment's hypotheses once, by its best inlier "
+                            "fraction so far, a sample of three inliers has been drawn with "
+                            "this probability (0.99 is usual); 1: all iterations, unless a plane "
+                            "already has every known pixel as an inlier", min=0.0, max=1.0),
         "min_known": Param(float, 0.3, "least fraction of known pixels to fit", min=0.0,
                            max=1.0),
         "min_inliers": Param(float, 0.5, "least inlier fraction to apply the plane", min=0.0,
@@ -448,7 +470,7 @@ class PlaneFit(Refiner):
         order, starts = by_label(seg.labels, seg.n)
         disp = np.ascontiguousarray(disparity, np.float32)
         planes = _plane_fit(disp, seg.n, order, starts, self.iterations, self.threshold,
-                            self.min_known, context.seed)
+                            self.min_known, context.seed, self.confidence)
         return _apply_planes(disp, seg.labels, planes, self.min_inliers, self.threshold,
                              self.replace == "all")
 

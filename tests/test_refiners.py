@@ -85,6 +85,48 @@ def test_plane_fit_refits_by_least_squares_on_the_inliers():
         assert planes[s, 3] == pytest.approx(m.sum() / (labels == s).sum())
 
 
+@given(st.integers(0, 2 ** 32 - 1), st.floats(0.0, 0.7), st.sampled_from([0.5, 0.9, 0.99]))
+@settings(max_examples=30, deadline=None)
+def test_plane_fit_stops_when_the_confidence_is_reached(seed, outliers, confidence):
+    """A segment draws hypotheses until N = log(1 - p) / log(1 - w^3) (w its best inlier
+    fraction so far) are drawn: the same plane as a fixed run of that many, and a fixed run
+    of one fewer would not have stopped yet."""
+    from fusionstereo_plugins.refiner import _plane_fit
+
+    from fusionstereo.matching.support import by_label
+    rng = np.random.default_rng(seed)
+    H, W = 30, 40
+    yy, xx = np.mgrid[0:H, 0:W]
+    d = rng.uniform(-0.1, 0.1) * xx + rng.uniform(-0.1, 0.1) * yy + rng.uniform(5, 50)
+    d = d + rng.normal(0, 0.2, d.shape)
+    bad = rng.random(d.shape) < outliers
+    d[bad] += rng.choice([-1, 1], bad.sum()) * rng.uniform(2, 20, bad.sum())
+    d[rng.random(d.shape) < 0.1] = np.nan
+    d = d.astype(np.float32)
+    order, starts = by_label(np.zeros((H, W), np.int64), 1)
+    k = np.isfinite(d).sum()
+
+    def fit(iters, p):
+        return _plane_fit(d, 1, order, starts, iters, 1.0, 0.3, seed % 1000, p)[0]
+
+    def needed(plane):
+        w3 = (plane[3] * H * W / k) ** 3
+        return 0 if w3 >= 1 else int(np.ceil(np.log(1 - confidence) / np.log(1 - w3)))
+
+    most = 300
+    adaptive = fit(most, confidence)
+    drawn = int(adaptive[4])
+    assert 1 <= drawn <= most
+    assert drawn >= min(most, needed(adaptive))
+    assert np.array_equal(fit(drawn, 1.0)[:4], adaptive[:4])
+    if drawn > 1:
+        assert drawn - 1 < min(most, needed(fit(drawn - 1, 1.0)))
+    # confidence 1: every hypothesis, unless one has every known pixel as an inlier (no
+    # later one can then win: a hypothesis replaces the best only with more inliers)
+    full = fit(40, 1.0)
+    assert full[4] == 40 or round(full[3] * H * W) == k
+
+
 def test_plane_fit_needs_segments(registry):
     from fusionstereo.plugin.errors import ParameterError
     with pytest.raises(ParameterError, match="needs a segmenter"):
