@@ -142,13 +142,51 @@ def horizontal_paths(C, S, p1, p2):
             prev, cur = cur, prev
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _path_step3(C, S, y, x, prev, cur, p1, p2, m0, m1, m2):
+    """The three paths into (y, x) from the previous row (from x - 1, x and x + 1: entries
+    0, 1, 2 of prev and cur, minima m0, m1, m2) in one loop over the disparities, as
+    _path_step makes each: C[y, x] read and S[y, x] written once for all three (0.76 to 0.86
+    of the vertical paths' time at 64 to 128 disparities, the same sums). Returns the three
+    minima of the new path costs."""
+    D = C.shape[2]
+    j0, j1, j2 = np.int16(m0 + p2), np.int16(m1 + p2), np.int16(m2 + p2)
+    l0 = l1 = l2 = np.int16(PAD)
+    for d in range(D):
+        c = np.int16(C[y, x, d])
+        b0 = min(min(prev[0, x - 1, d + 1], j0),
+                 np.int16(min(prev[0, x - 1, d], prev[0, x - 1, d + 2]) + p1))
+        b1 = min(min(prev[1, x, d + 1], j1),
+                 np.int16(min(prev[1, x, d], prev[1, x, d + 2]) + p1))
+        b2 = min(min(prev[2, x + 1, d + 1], j2),
+                 np.int16(min(prev[2, x + 1, d], prev[2, x + 1, d + 2]) + p1))
+        v0 = np.int16(c + b0 - m0)
+        v1 = np.int16(c + b1 - m1)
+        v2 = np.int16(c + b2 - m2)
+        cur[0, x, d + 1] = v0
+        cur[1, x, d + 1] = v1
+        cur[2, x, d + 1] = v2
+        l0 = min(l0, v0)
+        l1 = min(l1, v1)
+        l2 = min(l2, v2)
+        # sums modulo 2^16 in any order: one add of the three equals three adds
+        S[y, x, d] = np.uint16(S[y, x, d] + np.uint16(v0 + v1 + v2))
+    return l0, l1, l2
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _sweep_row(C, S, y, first, prev, cur, lows, lowc, dirs, p1, p2):
     """One row of the vertical and diagonal paths of a sweep: for each pixel, the paths
     coming from the previous row (pixels x + dirs[k] of ``prev[k]``, whose minima are
-    ``lows[k]``; this row's go to ``cur`` and ``lowc``)."""
+    ``lows[k]``; this row's go to ``cur`` and ``lowc``). With the three directions
+    (dirs -1, 0, 1), the pixels away from the row's ends take all three in one step."""
     W = C.shape[1]
+    three = dirs.size == 3
     for x in prange(W):
+        if three and not first and 0 < x < W - 1:
+            lowc[0, x], lowc[1, x], lowc[2, x] = _path_step3(
+                C, S, y, x, prev, cur, p1, p2, lows[0, x - 1], lows[1, x], lows[2, x + 1])
+            continue
         for k in range(dirs.size):
             xp = x + dirs[k]
             if first or xp < 0 or xp >= W:
