@@ -114,41 +114,57 @@ def _path_start(C, S, y, x, cur, k, xc):
     return low
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _row_sweep(C, S, y0, y1, Ba, Bb, low, x0, step, p1, p2):
+    """The paths along rows y0..y1 from column x0 in direction ``step``, the rows side by
+    side; the i-th column's path costs go to Ba (i even) or Bb (i odd). low: each row's
+    minimum of its last path costs."""
+    W = C.shape[1]
+    for y in range(y0, y1):
+        low[y - y0] = _path_start(C, S, y, x0, Ba, y - y0, 0)
+    x = x0
+    for i in range(1, W):
+        x += step
+        if i % 2 == 1:
+            for y in range(y0, y1):
+                low[y - y0] = _path_step(C, S, y, x, Ba, Bb, y - y0, 0, 0, p1, p2, low[y - y0])
+        else:
+            for y in range(y0, y1):
+                low[y - y0] = _path_step(C, S, y, x, Bb, Ba, y - y0, 0, 0, p1, p2, low[y - y0])
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def horizontal_paths(C, S, p1, p2):
     """S = the left-to-right plus the right-to-left path costs (S is overwritten).
 
     A path along a row is a chain of dependent steps; a thread walks BLOCK rows side by side
-    so that their independent chains overlap in the processor."""
+    so that their independent chains overlap in the processor. The two buffers of path costs
+    take turns by the column's parity, never swapped and no view made: numba gives the loop
+    noalias arguments only where its body makes no alias of an array (a swap, a view or a
+    tuple of arrays is one), and without it this kernel took 1.2 to 1.5 x as long."""
     H, W, D = C.shape
     BLOCK = 8
     for b in prange((H + BLOCK - 1) // BLOCK):
-        y0, y1 = b * BLOCK, min(H, b * BLOCK + BLOCK)
-        prev = np.full((BLOCK, 1, D + 2), PAD, np.int16)
-        cur = np.full((BLOCK, 1, D + 2), PAD, np.int16)
+        y0 = b * BLOCK
+        y1 = min(H, y0 + BLOCK)
+        Ba = np.full((BLOCK, 1, D + 2), PAD, np.int16)
+        Bb = np.full((BLOCK, 1, D + 2), PAD, np.int16)
         low = np.empty(BLOCK, np.int16)
         for y in range(y0, y1):
-            S[y] = 0
-        for step in (1, -1):
-            x = 0 if step == 1 else W - 1
-            for y in range(y0, y1):
-                low[y - y0] = _path_start(C, S, y, x, cur, y - y0, 0)
-            for i in range(1, W):
-                prev, cur = cur, prev
-                x += step
-                for y in range(y0, y1):
-                    low[y - y0] = _path_step(C, S, y, x, prev, cur, y - y0, 0, 0, p1, p2,
-                                             low[y - y0])
-            prev, cur = cur, prev
+            for x in range(W):
+                for d in range(D):
+                    S[y, x, d] = 0
+        _row_sweep(C, S, y0, y1, Ba, Bb, low, 0, 1, p1, p2)
+        _row_sweep(C, S, y0, y1, Ba, Bb, low, W - 1, -1, p1, p2)
 
 
 @njit(cache=True, nogil=True, inline="always")
 def _path_step3(C, S, y, x, prev, cur, p1, p2, m0, m1, m2):
     """The three paths into (y, x) from the previous row (from x - 1, x and x + 1: entries
     0, 1, 2 of prev and cur, minima m0, m1, m2) in one loop over the disparities, as
-    _path_step makes each: C[y, x] read and S[y, x] written once for all three (0.76 to 0.86
-    of the vertical paths' time at 64 to 128 disparities, the same sums). Returns the three
-    minima of the new path costs."""
+    _path_step makes each: C[y, x] read and S[y, x] written once for all three (0.85 to 0.91
+    of the vertical paths' time from 585 x 395 x 64 to 1482 x 1000 x 128, the same sums).
+    Returns the three minima of the new path costs."""
     D = C.shape[2]
     j0, j1, j2 = np.int16(m0 + p2), np.int16(m1 + p2), np.int16(m2 + p2)
     l0 = l1 = l2 = np.int16(PAD)
