@@ -15,17 +15,17 @@ from fusionstereo.matching.support import by_label
 def _lr_checked(dl, dr, threshold, out):
     # no branch per pixel: a NaN disparity lands nowhere (every comparison with NaN is
     # false) and a NaN right value fails the distance test, so one select decides; with
-    # the tests nested, 1.3 x the time on random maps
+    # the tests nested, 1.3 x the time on random maps. No row views either: a view is an
+    # alias, and numba then gives the loop no noalias arguments (1.5 to 1.8 x the time)
     H, W = dl.shape
     t = np.float32(threshold)
     for y in prange(H):
-        a, b, o = dl[y], dr[y], out[y]
         for x in range(W):
-            v = a[x]
+            v = dl[y, x]
             xr = np.rint(np.float64(x) - np.float64(v))
             inside = (xr >= 0.0) & (xr < W)
-            back = b[np.int64(xr) if inside else 0]
-            o[x] = v if inside & (abs(back - v) <= t) else np.float32(np.nan)
+            back = dr[y, np.int64(xr) if inside else 0]
+            out[y, x] = v if inside & (abs(back - v) <= t) else np.float32(np.nan)
 
 
 def lr_checked(dl: np.ndarray, dr: np.ndarray, threshold: float) -> np.ndarray:
@@ -383,8 +383,10 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed, confidence
                 w3 = (cnt / k) ** 3
                 if w3 >= 1.0:
                     need = 0
-                elif log_miss > -np.inf:
-                    need = min(iters, np.int64(np.ceil(log_miss / np.log(1.0 - w3))))
+                elif w3 > 0.0 and log_miss > -np.inf:
+                    # log1p: 1 - w^3 rounds to 1 for a small w; the bound taken in floats,
+                    # where the count can exceed an int64
+                    need = np.int64(min(np.float64(iters), np.ceil(log_miss / np.log1p(-w3))))
         # least squares on the inliers of the best hypothesis, in coordinates from the
         # segment's first known pixel (the normal equations are then well conditioned)
         xr, yr = xs[0], ys[0]

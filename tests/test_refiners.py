@@ -111,7 +111,7 @@ def test_plane_fit_stops_when_the_confidence_is_reached(seed, outliers, confiden
 
     def needed(plane):
         w3 = (plane[3] * H * W / k) ** 3
-        return 0 if w3 >= 1 else int(np.ceil(np.log(1 - confidence) / np.log(1 - w3)))
+        return 0 if w3 >= 1 else int(np.ceil(np.log(1 - confidence) / np.log1p(-w3)))
 
     most = 300
     adaptive = fit(most, confidence)
