@@ -327,6 +327,7 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed, confidence
             if not np.isnan(flat[order[j]]):
                 c += 1
         known[s] = c
+    log_miss = np.log(1.0 - confidence) if confidence < 1.0 else -np.inf
     first = np.empty(n, np.uint64)
     A, C = lcg_jump(3 * iters)
     state = np.uint64(seed * 2654435761 + 1)
@@ -354,7 +355,6 @@ def _plane_fit(disp, n, order, starts, iters, thresh, min_frac, seed, confidence
                 i += 1
         best_in, ba, bb, bc = -1, 0.0, 0.0, 0.0
         need = iters
-        log_miss = np.log(1.0 - confidence) if confidence < 1.0 else -np.inf
         done = 0
         while done < need:
             done += 1
