@@ -141,9 +141,13 @@ def horizontal_paths(C, S, p1, p2):
     so that their independent chains overlap in the processor. The two buffers of path costs
     take turns by the column's parity, never swapped and no view made: numba gives the loop
     noalias arguments only where its body makes no alias of an array (a swap, a view or a
-    tuple of arrays is one), and without it this kernel took 1.2 to 1.5 x as long."""
+    tuple of arrays is one), and without it this kernel took 1.2 to 1.5 x as long. Four
+    rows, not eight: eight rows' sums at 1482 x 128 (3 MB) outgrow a core's second-level
+    cache before the sweep back reads them, and four took 0.70 to 0.93 of eight's time from
+    585 x 395 x 64 to 1482 x 1000 x 128 (least of 11 to 15 runs; one and two rows lost
+    ground on some sizes)."""
     H, W, D = C.shape
-    BLOCK = 8
+    BLOCK = 4
     for b in prange((H + BLOCK - 1) // BLOCK):
         y0 = b * BLOCK
         y1 = min(H, y0 + BLOCK)
