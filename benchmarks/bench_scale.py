@@ -13,6 +13,9 @@ work grows with: pixels x disparities for the stages that fill or read a cost vo
 fuse, select), pixels for the others (refiners), pixels per SLIC run for segment (where
 SLIC's first count misses the request by more than 10 %, which the picture decides and not
 its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1.
+OpenCV's SGBM, timed on the same pairs in the same rounds, is fitted too (not judged): it
+rounds the disparities up to a multiple of 16, as SGM here rounds the volume's to 32 (51 to
+64 at the smallest size), and neither does less work for the disparities it rounds away.
 
 The verdict is on all of the machine's threads, as a match runs. ``--one-thread`` also fits
 the growth on one thread (numba's and OpenCV's), printed after it and not judged: that is the
@@ -184,19 +187,31 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
                 resampled(scale, 100 + k, scene))
             r = Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
                 resampled(scale, k + 1, scene))
-            runs[j].append(r.timings)
+            # the peer over the same sizes, in the same round: printed beside the fit
+            peer = resampled(scale, k + 1, scene)
+            t0 = time.perf_counter()
+            SGBM().match(peer)
+            runs[j].append({**r.timings, PEER: time.perf_counter() - t0})
     # the least of the repeats: what the machine does when nothing else runs on it
     return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs]
+
+
+PEER = "opencv-sgbm"
+
+
+def SGBM():
+    return get_registry().create("matcher", PEER)
 
 
 def fit(table, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
     """Print each stage's exponent over the sizes (``n`` pixels, ``nd`` pixels x disparities
     per size); (every stage within 1.0 +- 0.1, the fits as (volume stage, polyfit
     coefficients))."""
-    stages = list(table[0])
-    print(f"\nseconds per stage, {label}: " + ", ".join(stages))
+    stages = [k for k in table[0] if k != PEER]
+    print(f"\nseconds per stage, {label}: " + ", ".join(stages) + f"; {PEER} (the whole match)")
     for s_, row in zip(SCALES, table):
-        print(f"  {s_:4.2f}: " + "  ".join(f"{row[k]:.4f}" for k in stages))
+        print(f"  {s_:4.2f}: " + "  ".join(f"{row[k]:.4f}" for k in stages)
+              + f"; {row[PEER]:.4f}")
     print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on "
           "the measure its work grows with)")
     ok, fits = True, {}
@@ -221,6 +236,10 @@ def fit(table, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
         ok &= met
         print(f"{name:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
               f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}")
+    t = np.array([row[PEER] for row in table])
+    print(f"{PEER + ' (peer, not judged)':28s} {np.polyfit(np.log(nd), np.log(t), 1)[0]:18.2f} "
+          f"{np.polyfit(np.log(n), np.log(t), 1)[0]:10.2f}   its disparities rounded up to a "
+          "multiple of 16")
     return ok, fits
 
 
