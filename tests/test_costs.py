@@ -1,6 +1,9 @@
 """Every built-in cost in both support modes: contract, known answers, exact recovery."""
+import hypothesis.extra.numpy as hnp
+import hypothesis.strategies as st
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from fusionstereo.matching.support import grey
 from fusionstereo.matching.types import Segmentation, Support
@@ -225,3 +228,18 @@ def test_bad_census_window(registry):
         registry.create("cost", "census", {"window_height": 4})
     with pytest.raises(ParameterError, match="at most 64"):
         registry.create("cost", "census", {"window_height": 9, "window_width": 9})
+
+
+@settings(max_examples=60, deadline=None)
+@given(hnp.arrays(np.float32, st.integers(1, 400),
+                  elements=st.sampled_from([-np.inf, -3.5, -2.0 ** -100, -0.0, 0.0, 2.0 ** -100, 0.25,
+                                            1.0, 7e5, np.inf])
+                  | st.floats(-1e6, 1e6, width=32)))
+def test_sorting_order_sorts_as_argsort(v):
+    from fusionstereo_plugins.cost.mutual_information import _rank_bins, sorting_order
+    order = sorting_order(v)
+    assert order.dtype == np.intp and np.array_equal(np.sort(order), np.arange(v.size))
+    assert np.array_equal(v[order], np.sort(v))
+    # the bins depend on the order only through the ranks, which ties share
+    for bins in (2, 7, 32):
+        assert np.array_equal(_rank_bins(v, order, bins), _rank_bins(v, np.argsort(v), bins))
