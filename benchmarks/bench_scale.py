@@ -16,6 +16,9 @@ its size, the count correction runs it a second time). Target: exponent 1.0 +- 0
 OpenCV's SGBM, timed on the same pairs in the same rounds, is fitted too (not judged): it
 rounds the disparities up to a multiple of 16, as SGM here rounds the volume's to 32 (51 to
 64 at the smallest size), and neither does less work for the disparities it rounds away.
+Each volume stage's exponent less the peer's follows (not judged either): a slowdown of this
+shared host that lasts a round slows both alike and drops out of it (the peer's own exponent
+over the same pairs was 1.00 in one run and 0.79 in the next).
 
 The verdict is on all of the machine's threads, as a match runs. ``--one-thread`` also fits
 the growth on one thread (numba's and OpenCV's), printed after it and not judged: that is the
@@ -240,6 +243,13 @@ def fit(table, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
     print(f"{PEER + ' (peer, not judged)':28s} {np.polyfit(np.log(nd), np.log(t), 1)[0]:18.2f} "
           f"{np.polyfit(np.log(n), np.log(t), 1)[0]:10.2f}   its disparities rounded up to a "
           "multiple of 16")
+    # a slowdown of the host that lasts a round slows the peer and the stages alike, and
+    # drops out of the time relative to the peer
+    rel = {k: float(np.polyfit(np.log(nd), np.log(np.array([row[k] / row[PEER] for row in
+                                                           table])), 1)[0])
+           for k in stages if k in VOLUME_STAGES}
+    print("  the volume stages' growth less the peer's (not judged; 0: as the peer's): "
+          + ", ".join(f"{k} {v:+.2f}" for k, v in rel.items()))
     return ok, fits
 
 
