@@ -143,9 +143,9 @@ def horizontal_paths(C, S, p1, p2):
     noalias arguments only where its body makes no alias of an array (a swap, a view or a
     tuple of arrays is one), and without it this kernel took 1.2 to 1.5 x as long. Four
     rows, not eight: eight rows' sums at 1482 x 128 (3 MB) outgrow a core's second-level
-    cache before the sweep back reads them, and four took 0.70 to 0.93 of eight's time from
-    585 x 395 x 64 to 1482 x 1000 x 128 (least of 11 to 15 runs; one and two rows lost
-    ground on some sizes)."""
+    cache before the sweep back reads them, and four took 0.70 to 0.96 of eight's time from
+    585 x 395 x 64 to 1482 x 1000 x 128 (least of 7 to 15 runs, on one and two threads; one
+    and two rows lost ground on some sizes)."""
     H, W, D = C.shape
     BLOCK = 4
     for b in prange((H + BLOCK - 1) // BLOCK):
