@@ -191,9 +191,9 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
             r = Pipeline(DEFAULT(), cache=StageCache(enabled=False), volume_bytes=1 << 40).run(
                 resampled(scale, k + 1, scene))
             # the peer over the same sizes, in the same round: printed beside the fit
-            peer = resampled(scale, k + 1, scene)
+            peer, matcher = resampled(scale, k + 1, scene), peer_matcher()
             t0 = time.perf_counter()
-            SGBM().match(peer)
+            matcher.match(peer)
             runs[j].append({**r.timings, PEER: time.perf_counter() - t0})
     # the least of the repeats: what the machine does when nothing else runs on it
     return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs]
@@ -202,7 +202,7 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
 PEER = "opencv-sgbm"
 
 
-def SGBM():
+def peer_matcher():
     return get_registry().create("matcher", PEER)
 
 
