@@ -203,10 +203,13 @@ def test_sgm_padding_rule():
 
 
 @pytest.mark.parametrize("paths", [4, 8])
-def test_sgm_path_sums_and_winners_equal_the_textbook_recurrence(paths):
+# an odd and an even height: the downward and upward sweeps split the rows between their
+# two phases
+@pytest.mark.parametrize("H", [9, 8])
+def test_sgm_path_sums_and_winners_equal_the_textbook_recurrence(paths, H):
     from fusionstereo_plugins.selector.sgm import path_sums, penalties, winners
     rng = np.random.default_rng(3)
-    H, W, D = 9, 13, 7
+    W, D = 13, 7
     C = rng.integers(0, 256, (H, W, D)).astype(np.uint8)
     C[2:5, 3:8] = (np.arange(D)[None, None, :] != 2) * 200      # a region that wants d = 2
     p1, p2 = penalties(0.03, 0.2)

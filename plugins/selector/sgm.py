@@ -163,9 +163,9 @@ def horizontal_paths(C, S, p1, p2):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _path_step3(C, S, y, x, prev, cur, p1, p2, m0, m1, m2):
+def _path_step3(C, S, y, x, prev, cur, k, p1, p2, m0, m1, m2):
     """The three paths into (y, x) from the previous row (from x - 1, x and x + 1: entries
-    0, 1, 2 of prev and cur, minima m0, m1, m2) in one loop over the disparities, as
+    k, k + 1, k + 2 of prev and cur, minima m0, m1, m2) in one loop over the disparities, as
     _path_step makes each: C[y, x] read and S[y, x] written once for all three (0.85 to 0.91
     of the vertical paths' time from 585 x 395 x 64 to 1482 x 1000 x 128, the same sums).
     Returns the three minima of the new path costs."""
@@ -174,18 +174,18 @@ def _path_step3(C, S, y, x, prev, cur, p1, p2, m0, m1, m2):
     l0 = l1 = l2 = np.int16(PAD)
     for d in range(D):
         c = np.int16(C[y, x, d])
-        b0 = min(min(prev[0, x - 1, d + 1], j0),
-                 np.int16(min(prev[0, x - 1, d], prev[0, x - 1, d + 2]) + p1))
-        b1 = min(min(prev[1, x, d + 1], j1),
-                 np.int16(min(prev[1, x, d], prev[1, x, d + 2]) + p1))
-        b2 = min(min(prev[2, x + 1, d + 1], j2),
-                 np.int16(min(prev[2, x + 1, d], prev[2, x + 1, d + 2]) + p1))
+        b0 = min(min(prev[k, x - 1, d + 1], j0),
+                 np.int16(min(prev[k, x - 1, d], prev[k, x - 1, d + 2]) + p1))
+        b1 = min(min(prev[k + 1, x, d + 1], j1),
+                 np.int16(min(prev[k + 1, x, d], prev[k + 1, x, d + 2]) + p1))
+        b2 = min(min(prev[k + 2, x + 1, d + 1], j2),
+                 np.int16(min(prev[k + 2, x + 1, d], prev[k + 2, x + 1, d + 2]) + p1))
         v0 = np.int16(c + b0 - m0)
         v1 = np.int16(c + b1 - m1)
         v2 = np.int16(c + b2 - m2)
-        cur[0, x, d + 1] = v0
-        cur[1, x, d + 1] = v1
-        cur[2, x, d + 1] = v2
+        cur[k, x, d + 1] = v0
+        cur[k + 1, x, d + 1] = v1
+        cur[k + 2, x, d + 1] = v2
         l0 = min(l0, v0)
         l1 = min(l1, v1)
         l2 = min(l2, v2)
@@ -194,41 +194,61 @@ def _path_step3(C, S, y, x, prev, cur, p1, p2, m0, m1, m2):
     return l0, l1, l2
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _sweep_row(C, S, y, first, prev, cur, lows, lowc, dirs, p1, p2):
-    """One row of the vertical and diagonal paths of a sweep: for each pixel, the paths
-    coming from the previous row (pixels x + dirs[k] of ``prev[k]``, whose minima are
-    ``lows[k]``; this row's go to ``cur`` and ``lowc``). With the three directions
+@njit(cache=True, nogil=True, inline="always")
+def _row_of_paths(C, S, y, first, prev, cur, lows, lowc, k0, dirs, p1, p2):
+    """One row of a sweep's vertical and diagonal paths: for each pixel, the paths coming from
+    the previous row (pixels x + dirs[k] of ``prev[k0 + k]``, whose minima are
+    ``lows[k0 + k]``; this row's go to ``cur`` and ``lowc``). With the three directions
     (dirs -1, 0, 1), the pixels away from the row's ends take all three in one step."""
     W = C.shape[1]
     three = dirs.size == 3
-    for x in prange(W):
+    for x in range(W):
         if three and not first and 0 < x < W - 1:
-            lowc[0, x], lowc[1, x], lowc[2, x] = _path_step3(
-                C, S, y, x, prev, cur, p1, p2, lows[0, x - 1], lows[1, x], lows[2, x + 1])
+            lowc[k0, x], lowc[k0 + 1, x], lowc[k0 + 2, x] = _path_step3(
+                C, S, y, x, prev, cur, k0, p1, p2,
+                lows[k0, x - 1], lows[k0 + 1, x], lows[k0 + 2, x + 1])
             continue
         for k in range(dirs.size):
             xp = x + dirs[k]
             if first or xp < 0 or xp >= W:
-                lowc[k, x] = _path_start(C, S, y, x, cur, k, x)
+                lowc[k0 + k, x] = _path_start(C, S, y, x, cur, k0 + k, x)
             else:
-                lowc[k, x] = _path_step(C, S, y, x, prev, cur, k, xp, x, p1, p2, lows[k, xp])
+                lowc[k0 + k, x] = _path_step(C, S, y, x, prev, cur, k0 + k, xp, x, p1, p2,
+                                             lows[k0 + k, xp])
 
 
-@njit(cache=True, nogil=True)
-def vertical_paths(C, S, p1, p2, down, dirs):
-    """Add the paths that come from the row above (``down``) or below, one per entry of
-    ``dirs``: -1 from the upper (lower) left, 0 straight, 1 from the upper (lower) right."""
+@njit(cache=True, nogil=True, parallel=True)
+def vertical_paths(C, S, p1, p2, dirs):
+    """Add the paths that come from the rows above and from the rows below, one per entry of
+    ``dirs`` each way: -1 from the upper (lower) left, 0 straight, 1 from the upper (lower)
+    right.
+
+    The downward and the upward sweep run side by side, one a thread, each over whole rows:
+    first the downward sweep's upper rows [0, a) with the upward sweep's lower rows [a, H),
+    then the rest of each, so that the two never add into the same row at once. That is two
+    parallel launches per call; the pixels of a row in parallel took one per row (4 x H a
+    select, with the right view's), some 14 us each, which was half of these paths' time at
+    585 x 395 x 64 and a fifth at 1482 x 1000 x 128. A sweep's two buffers of path costs take
+    turns by the row's parity, never swapped (a swap is an alias, as in horizontal_paths)."""
     H, W, D = C.shape
-    prev = np.full((dirs.size, W, D + 2), PAD, np.int16)
-    cur = np.full((dirs.size, W, D + 2), PAD, np.int16)
-    lows = np.empty((dirs.size, W), np.int16)
-    lowc = np.empty((dirs.size, W), np.int16)
-    for i in range(H):
-        y = i if down else H - 1 - i
-        _sweep_row(C, S, y, i == 0, prev, cur, lows, lowc, dirs, p1, p2)
-        prev, cur = cur, prev
-        lows, lowc = lowc, lows
+    K = dirs.size
+    # entries [0, K): the downward sweep's; [K, 2K): the upward sweep's
+    Ba = np.full((2 * K, W, D + 2), PAD, np.int16)
+    Bb = np.full((2 * K, W, D + 2), PAD, np.int16)
+    La = np.empty((2 * K, W), np.int16)
+    Lb = np.empty((2 * K, W), np.int16)
+    a = H // 2
+    for phase in range(2):
+        for s in prange(2):
+            k0 = s * K
+            n = a if s == 0 else H - a
+            i0, i1 = (0, n) if phase == 0 else (n, H)
+            for i in range(i0, i1):
+                y = i if s == 0 else H - 1 - i
+                if i % 2 == 0:
+                    _row_of_paths(C, S, y, i == 0, Bb, Ba, Lb, La, k0, dirs, p1, p2)
+                else:
+                    _row_of_paths(C, S, y, i == 0, Ba, Bb, La, Lb, k0, dirs, p1, p2)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -312,8 +332,7 @@ def path_sums(C: np.ndarray, P1, P2, paths: int, S: np.ndarray | None = None) ->
     S = empty_volume(C.shape, np.uint16) if S is None else S
     horizontal_paths(C, S, P1, P2)
     dirs = np.array([-1, 0, 1] if paths == 8 else [0], np.int64)
-    vertical_paths(C, S, P1, P2, True, dirs)
-    vertical_paths(C, S, P1, P2, False, dirs)
+    vertical_paths(C, S, P1, P2, dirs)
     return S
 
 
