@@ -270,12 +270,16 @@ def winners(S, ds, defined, ratio, diagonal):
             if not defined[y, x]:
                 continue
             s = S[y, x]
-            best = s[0]
-            for d in range(1, D):
-                best = min(best, s[d])
-            arg = 0
-            while s[arg] != best:
-                arg += 1
+            # the sum above the disparity's index (D < 2^16), so that one minimum gives the
+            # least sum and, among equal ones, the first index, where a minimum and then a
+            # scan for it (half the disparities on average, scalar) took longer. Each step
+            # cast back to uint32: numba widens integer arithmetic to 64 bits, and LLVM then
+            # compares four keys a register, not eight
+            key = np.uint32(0xFFFFFFFF)
+            for d in range(D):
+                key = np.uint32(min(key, np.uint32(np.uint32(s[d]) * np.uint32(65536)
+                                                   + np.uint32(d))))
+            best, arg = np.uint16(key >> np.uint32(16)), np.int64(key & np.uint32(0xFFFF))
             if ratio > 0:
                 # the sums copied with the winner and its neighbours overwritten, then one
                 # plain minimum: a select per entry in the loop (the winner's neighbours
@@ -360,13 +364,11 @@ def right_winners(SR, ds, width):
             if hi <= lo:
                 continue
             s = SR[y, x, lo:hi]
-            best = s[0]
+            key = np.uint32(0xFFFFFFFF)       # sum above index, as in winners
             for i in range(hi - lo):
-                best = min(best, s[i])
-            arg = 0
-            while s[arg] != best:
-                arg += 1
-            out[y, x] = ds[lo + arg]
+                key = np.uint32(min(key, np.uint32(np.uint32(s[i]) * np.uint32(65536)
+                                                   + np.uint32(i))))
+            out[y, x] = ds[lo + np.int64(key & np.uint32(0xFFFF))]
     return out
 
 
