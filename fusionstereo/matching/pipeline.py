@@ -233,12 +233,10 @@ class Pipeline:
                                                        ds, pair.shape)
             extras["strip_rows"] = rows
         disp = (best[seg.labels] if support.mode == "segments" else best).astype(np.float32)
-        lap("select")
-        if rows is not None:
-            for stage, seconds in inner.items():
-                timings[stage] = seconds
-                timings["select"] -= seconds
         if refine and self.refiners:
+            # made inside select's lap: the first Python to run after the selector's sweeps
+            # over its volumes finds the caches cold (some 60 us here), which the first
+            # refiner's lap took when this was made there (lr-check: 0.3 to 2.5 ms)
             right_cache = {}
             # the selector's own right-view disparities, read from the same volume, when
             # every cost's scores serve the right view too; else the mirrored pair's match
@@ -258,6 +256,12 @@ class Pipeline:
 
             ctx = RefineContext(pair, seg, right_disparity, seed=self.seed,
                                 extras={"scores": scores, "inputs": inputs})
+        lap("select")
+        if rows is not None:
+            for stage, seconds in inner.items():
+                timings[stage] = seconds
+                timings["select"] -= seconds
+        if refine and self.refiners:
             for r in self.refiners:
                 out = r.refine(disp, ctx)
                 # a copy only where the refiner handed back its input or another type: the
