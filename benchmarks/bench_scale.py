@@ -12,7 +12,13 @@ an untimed one of the same size, as in a study) is fitted as a power of the quan
 work grows with: pixels x disparities for the stages that fill or read a cost volume (score,
 fuse, select), pixels for the others (refiners), pixels per SLIC run for segment (where
 SLIC's first count misses the request by more than 10 %, which the picture decides and not
-its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1.
+its size, the count correction runs it a second time). Target: exponent 1.0 +- 0.1, on
+each size's least time. Beside it, in brackets and not judged, the median and range of the
+exponents fitted to each round's times alone: a round takes the five sizes one after the
+other, so a slow phase of this host that lasts a round slows all of them, where the least
+times can mix a quiet phase that met one round's largest sizes with slower ones of the
+others (in one run of seven rounds, select's least times gave 0.81 and its rounds 0.77 to
+0.92).
 OpenCV's SGBM, timed on the same pairs in the same rounds, is fitted too (not judged): it
 rounds the disparities up to a multiple of 16, as SGM here rounds the volume's to 32 (51 to
 64 at the smallest size), and neither does less work for the disparities it rounds away.
@@ -173,10 +179,11 @@ def slic_runs(pair: StereoPair) -> tuple[int, int]:
     return counts[0], len(counts)
 
 
-def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
+def stage_times(scales, scene: str, repeats: int = 5) -> tuple[list[dict], list[list[dict]]]:
     """Each stage's least time over ``repeats`` fresh pairs at each scale, the scales taken in
     turn within each repeat: a machine whose speed drifts over the minutes of the benchmark
-    (a shared host) then slows every size alike instead of bending the fit."""
+    (a shared host) then slows every size alike instead of bending the fit. Returns (per
+    scale, each stage's least time; per scale, every run's stage times, round by round)."""
     runs = [[] for _ in scales]
     for k in range(repeats):
         for j, scale in enumerate(scales):
@@ -195,8 +202,9 @@ def stage_times(scales, scene: str, repeats: int = 5) -> list[dict]:
             t0 = time.perf_counter()
             matcher.match(peer)
             runs[j].append({**r.timings, PEER: time.perf_counter() - t0})
-    # the least of the repeats: what the machine does when nothing else runs on it
-    return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs]
+    # the least of the repeats: what the machine does when nothing else runs on it; and
+    # every run, for the fits per round
+    return [{s: float(np.min([t[s] for t in rs])) for s in rs[0]} for rs in runs], runs
 
 
 PEER = "opencv-sgbm"
@@ -206,17 +214,19 @@ def peer_matcher():
     return get_registry().create("matcher", PEER)
 
 
-def fit(table, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
+def fit(timed, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
     """Print each stage's exponent over the sizes (``n`` pixels, ``nd`` pixels x disparities
-    per size); (every stage within 1.0 +- 0.1, the fits as (volume stage, polyfit
-    coefficients))."""
+    per size), fitted to each size's least time (the verdict) and, beside it, to each round's
+    times alone (the median and range of those fits; not judged); (every stage within
+    1.0 +- 0.1, the fits as (volume stage, polyfit coefficients))."""
+    table, rounds = timed
     stages = [k for k in table[0] if k != PEER]
-    print(f"\nseconds per stage, {label}: " + ", ".join(stages) + f"; {PEER} (the whole match)")
+    print(f"\nms per stage, {label}: " + ", ".join(stages) + f"; {PEER} (the whole match)")
     for s_, row in zip(SCALES, table):
-        print(f"  {s_:4.2f}: " + "  ".join(f"{row[k]:.4f}" for k in stages)
-              + f"; {row[PEER]:.4f}")
+        print(f"  {s_:4.2f}: " + "  ".join(f"{1e3 * row[k]:.2f}" for k in stages)
+              + f"; {1e3 * row[PEER]:.2f}")
     print(f"{'stage':28s} {'vs pixels x disp.':>18s} {'vs pixels':>10s}   target (1.0 +- 0.1, on "
-          "the measure its work grows with)")
+          "the measure its work grows with); [per round: median, range]")
     ok, fits = True, {}
     for stage in stages:
         t = np.array([row[stage] for row in table])
@@ -237,8 +247,15 @@ def fit(table, n, nd, slic_counts, label: str) -> tuple[bool, dict]:
         fits[stage] = (volume, np.polyfit(np.log(x), np.log(t), 1))
         met = abs(e - 1.0) <= 0.1
         ok &= met
-        print(f"{name:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.2f} against "
-              f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}")
+        # each round's sizes alone (see the module's docstring)
+        runs = np.array([[r[stage] for r in rs] for rs in rounds])      # sizes x rounds
+        if stage == "segment":
+            runs = runs / np.array(slic_counts, float)[:, None]
+        per = [float(np.polyfit(np.log(x), np.log(runs[:, k]), 1)[0])
+               for k in range(runs.shape[1])]
+        print(f"{name:28s} {e_nd:18.2f} {e_n:10.2f}   {e:.3f} against "
+              f"{'pixels x disparities' if volume else 'pixels'}: {'MET' if met else 'MISSED'}"
+              f"   [{np.median(per):.2f}, {min(per):.2f} to {max(per):.2f}]")
     t = np.array([row[PEER] for row in table])
     print(f"{PEER + ' (peer, not judged)':28s} {np.polyfit(np.log(nd), np.log(t), 1)[0]:18.2f} "
           f"{np.polyfit(np.log(n), np.log(t), 1)[0]:10.2f}   its disparities rounded up to a "
@@ -292,7 +309,7 @@ def main() -> int:
             cv2.setNumThreads(cv_threads)
         fit(one, n, nd, slic_counts, "one thread (reported, not judged)")
         print(f"  one match on one thread against {threads}, per size: " + ", ".join(
-            f"{sum(a.values()) / sum(b.values()):.2f} x" for a, b in zip(one, every)))
+            f"{sum(a.values()) / sum(b.values()):.2f} x" for a, b in zip(one[0], every[0])))
     if args.skip_full:
         return 0 if ok else 1
     print(f"\nfull size: the {scene} scene at 4 x, in a new process ...")
