@@ -240,7 +240,7 @@ def test_sgm_path_sums_and_winners_equal_the_textbook_recurrence(paths, H):
 @settings(max_examples=40, deadline=None)
 def test_sgm_winners_take_the_first_least_sum(D, seed, shift):
     """Both winner kernels against numpy's argmin (the first of equal minima) on sums with
-    many ties and values up to 65535: the kernels pack a sum above its index."""
+    many ties and values up to 65535: the kernels pack a uint16 sum above its index."""
     from fusionstereo_plugins.selector.sgm import right_winners, winners
     rng = np.random.default_rng(seed)
     H, W = 3, 17
@@ -248,12 +248,14 @@ def test_sgm_winners_take_the_first_least_sum(D, seed, shift):
     ds = np.arange(D, dtype=np.int64) + shift
     left, _, _ = winners(S, ds, np.ones((H, W), bool), 0.0, False)
     assert np.array_equal(left, ds[S[:, :, :D].argmin(axis=2)].astype(np.float32))
-    right = right_winners(S, ds, W)
-    for y in range(H):
-        for x in range(W):
-            ok = [i for i in range(D) if 0 <= x + ds[i] < W]
-            want = ds[ok[int(np.argmin(S[y, x, ok]))]] if ok else np.nan
-            assert np.array_equal(right[y, x], np.float32(want), equal_nan=True)
+    # uint16 sums (SGM's, packed) and float ones (a volume's negated scores, a scan)
+    for sums in (S, S.astype(np.float32) - 3.5):
+        right = right_winners(sums, ds, W)
+        for y in range(H):
+            for x in range(W):
+                ok = [i for i in range(D) if 0 <= x + ds[i] < W]
+                want = ds[ok[int(np.argmin(S[y, x, ok]))]] if ok else np.nan
+                assert np.array_equal(right[y, x], np.float32(want), equal_nan=True)
 
 
 def test_sgm_in_a_pipeline(shift_pair):

@@ -258,7 +258,8 @@ def winners(S, ds, defined, ratio, diagonal):
     ``ratio`` (best * (1 + ratio) < second best, as OpenCV's uniquenessRatio; 0: no test);
     the winner's sum and its neighbours' (3 x H x W, for sub-pixel refinement); with
     ``diagonal``, right disparities argmin_d S(x + d, d) (Hirschmueller's section 3.4).
-    S: H x W x Dp, its first ds.size entries read."""
+    S: H x W x Dp uint16 (the packed minimum below needs sums under 2^16), its first ds.size
+    entries read."""
     H, W = S.shape[:2]
     D = ds.size
     left = np.full((H, W), np.nan, np.float32)
@@ -347,10 +348,7 @@ def penalties(p1: float, p2: float):
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def right_winners(SR, ds, width):
-    """Right-view disparities argmin_d SR(x, d) (ties: the smaller disparity), over the d whose
-    left pixel x + d exists: ds increases, so they are one run [lo, hi) of entries, and the
-    minimum is found over it without a test per entry (which stops the loop vectorising)."""
+def _right_winners(SR, ds, width, packed):
     H, W = SR.shape[:2]
     D = ds.size
     out = np.full((H, W), np.nan, np.float32)
@@ -364,12 +362,33 @@ def right_winners(SR, ds, width):
             if hi <= lo:
                 continue
             s = SR[y, x, lo:hi]
-            key = np.uint32(0xFFFFFFFF)       # sum above index, as in winners
-            for i in range(hi - lo):
-                key = np.uint32(min(key, np.uint32(np.uint32(s[i]) * np.uint32(65536)
-                                                   + np.uint32(i))))
-            out[y, x] = ds[lo + np.int64(key & np.uint32(0xFFFF))]
+            if packed:
+                key = np.uint32(0xFFFFFFFF)       # sum above index, as in winners
+                for i in range(hi - lo):
+                    key = np.uint32(min(key, np.uint32(np.uint32(s[i]) * np.uint32(65536)
+                                                       + np.uint32(i))))
+                arg = np.int64(key & np.uint32(0xFFFF))
+            else:
+                best = s[0]
+                for i in range(hi - lo):
+                    best = min(best, s[i])
+                arg = 0
+                while s[arg] != best:
+                    arg += 1
+            out[y, x] = ds[lo + arg]
     return out
+
+
+def right_winners(SR: np.ndarray, ds: np.ndarray, width: int) -> np.ndarray:
+    """Right-view disparities argmin_d SR(x, d) (ties: the smaller disparity), over the d whose
+    left pixel x + d exists: ds increases, so they are one run [lo, hi) of entries, and the
+    minimum is found over it without a test per entry (which stops the loop vectorising).
+
+    SR: H x W x D' (D' >= ds.size) sums; uint16 sums (SGM's) take one minimum of the sums
+    packed above their index, as ``winners`` does (0.38 to 0.54 of a minimum and then a scan
+    for it), other types (a float volume's negated scores) the minimum and the scan.
+    Returns H x W float32, NaN where no left pixel exists."""
+    return _right_winners(SR, ds, width, SR.dtype == np.uint16)
 
 
 def subpixel(left, around, ds):
