@@ -251,6 +251,19 @@ def vertical_paths(C, S, p1, p2, dirs):
                     _row_of_paths(C, S, y, i == 0, Ba, Bb, La, Lb, k0, dirs, p1, p2)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _first_least(s, n):
+    """(the least of the uint16 sums s[:n], the first index at it), n < 2^16, by one minimum
+    of the sums packed above their index, uint32(sum) * 65536 + index: a minimum and then a
+    scalar scan for it (half the entries on average) took 1.4 to 2.6 x as long. Each step is
+    cast back to uint32: numba widens integer arithmetic to 64 bits, and LLVM then compared
+    four keys a register, not eight."""
+    key = np.uint32(0xFFFFFFFF)
+    for i in range(n):
+        key = np.uint32(min(key, np.uint32(np.uint32(s[i]) * np.uint32(65536) + np.uint32(i))))
+    return np.uint16(key >> np.uint32(16)), np.int64(key & np.uint32(0xFFFF))
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def winners(S, ds, defined, ratio, diagonal):
     """Left disparities argmin_d S(x, d) (ties: the smaller disparity), NaN where nothing is
@@ -271,16 +284,7 @@ def winners(S, ds, defined, ratio, diagonal):
             if not defined[y, x]:
                 continue
             s = S[y, x]
-            # the sum above the disparity's index (D < 2^16), so that one minimum gives the
-            # least sum and, among equal ones, the first index, where a minimum and then a
-            # scan for it (half the disparities on average, scalar) took longer. Each step
-            # cast back to uint32: numba widens integer arithmetic to 64 bits, and LLVM then
-            # compares four keys a register, not eight
-            key = np.uint32(0xFFFFFFFF)
-            for d in range(D):
-                key = np.uint32(min(key, np.uint32(np.uint32(s[d]) * np.uint32(65536)
-                                                   + np.uint32(d))))
-            best, arg = np.uint16(key >> np.uint32(16)), np.int64(key & np.uint32(0xFFFF))
+            best, arg = _first_least(s, D)
             if ratio > 0:
                 # the sums copied with the winner and its neighbours overwritten, then one
                 # plain minimum: a select per entry in the loop (the winner's neighbours
@@ -363,11 +367,7 @@ def _right_winners(SR, ds, width, packed):
                 continue
             s = SR[y, x, lo:hi]
             if packed:
-                key = np.uint32(0xFFFFFFFF)       # sum above index, as in winners
-                for i in range(hi - lo):
-                    key = np.uint32(min(key, np.uint32(np.uint32(s[i]) * np.uint32(65536)
-                                                       + np.uint32(i))))
-                arg = np.int64(key & np.uint32(0xFFFF))
+                arg = _first_least(s, hi - lo)[1]
             else:
                 best = s[0]
                 for i in range(hi - lo):
