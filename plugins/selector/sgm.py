@@ -3,8 +3,9 @@
 The volume of similarities (D x H x W) becomes 8-bit costs, disparity fastest in memory
 (H x W x D), as SGM implementations store them: cost = round((1 - similarity) * 255), NaN
 costing 255. Path costs are int16 (below 255 + p2) and their sum over the paths uint16, so a
-6-megapixel pair with 256 disparities needs about 4.5 GB. The loops over disparities are contiguous and
-vectorise; rows (or the pixels of a row, for the vertical and diagonal paths) run in parallel.
+6-megapixel pair with 256 disparities needs about 4.5 GB. The loops over disparities are
+contiguous and vectorise; blocks of rows run in parallel for the horizontal paths, and the
+downward and upward sweeps side by side for the vertical and diagonal ones.
 
 The right view's disparities come from the same sums (Hirschmueller's section 3.4): right
 pixel x matches left pixel x + d, so its disparity is the d that minimises S(x + d, d).
@@ -199,22 +200,34 @@ def _row_of_paths(C, S, y, first, prev, cur, lows, lowc, k0, dirs, p1, p2):
     """One row of a sweep's vertical and diagonal paths: for each pixel, the paths coming from
     the previous row (pixels x + dirs[k] of ``prev[k0 + k]``, whose minima are
     ``lows[k0 + k]``; this row's go to ``cur`` and ``lowc``). With the three directions
-    (dirs -1, 0, 1), the pixels away from the row's ends take all three in one step."""
+    (dirs -1, 0, 1), the pixels away from the row's ends take all three in one step, in a
+    loop of their own: with the test for the ends inside it, the vertical paths took 1.03 to
+    1.08 x as long (585 x 395 x 64 to 1482 x 1000 x 128, the same sums)."""
     W = C.shape[1]
-    three = dirs.size == 3
-    for x in range(W):
-        if three and not first and 0 < x < W - 1:
+    if dirs.size == 3 and not first and W > 2:
+        _edge_paths(C, S, y, 0, prev, cur, lows, lowc, k0, dirs, p1, p2, False)
+        for x in range(1, W - 1):
             lowc[k0, x], lowc[k0 + 1, x], lowc[k0 + 2, x] = _path_step3(
                 C, S, y, x, prev, cur, k0, p1, p2,
                 lows[k0, x - 1], lows[k0 + 1, x], lows[k0 + 2, x + 1])
-            continue
-        for k in range(dirs.size):
-            xp = x + dirs[k]
-            if first or xp < 0 or xp >= W:
-                lowc[k0 + k, x] = _path_start(C, S, y, x, cur, k0 + k, x)
-            else:
-                lowc[k0 + k, x] = _path_step(C, S, y, x, prev, cur, k0 + k, xp, x, p1, p2,
-                                             lows[k0 + k, xp])
+        _edge_paths(C, S, y, W - 1, prev, cur, lows, lowc, k0, dirs, p1, p2, False)
+        return
+    for x in range(W):
+        _edge_paths(C, S, y, x, prev, cur, lows, lowc, k0, dirs, p1, p2, first)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _edge_paths(C, S, y, x, prev, cur, lows, lowc, k0, dirs, p1, p2, first):
+    """The paths into (y, x) one by one: at a row's ends, in a sweep's first row, and with
+    one direction only."""
+    W = C.shape[1]
+    for k in range(dirs.size):
+        xp = x + dirs[k]
+        if first or xp < 0 or xp >= W:
+            lowc[k0 + k, x] = _path_start(C, S, y, x, cur, k0 + k, x)
+        else:
+            lowc[k0 + k, x] = _path_step(C, S, y, x, prev, cur, k0 + k, xp, x, p1, p2,
+                                         lows[k0 + k, xp])
 
 
 @njit(cache=True, nogil=True, parallel=True)
