@@ -108,6 +108,49 @@ def test_slic_colour_sums_are_the_sequential_ones_for_any_split():
         assert np.array_equal(sums, expected), groups
 
 
+@given(st.integers(0, 2 ** 31 - 1), st.integers(1, 40), st.integers(1, 50), st.integers(1, 30),
+       st.floats(0.6, 25.0), st.data())
+@settings(max_examples=60, deadline=None)
+def test_slic_assignment_is_the_nearest_centre_whose_window_holds_the_pixel(
+        seed, H, W, K, step, data):
+    # _assign visits, for each band of rows, only the centres listed as meeting it, and
+    # computes the distances in vectors: the result must be the plain loop's, each pixel to
+    # the nearest centre among those whose 2S x 2S window holds it, ties to the lower centre
+    import sys
+
+    from fusionstereo_plugins import segmenter  # noqa: F401
+    slic_module = sys.modules["fusionstereo_plugins.segmenter.slic"]
+    rng = np.random.default_rng(seed)
+    bands = data.draw(st.integers(1, H))
+    # few distinct colours, so that equal distances (ties) are common
+    L, A, B = (rng.integers(0, 3, (H, W)).astype(np.float32) for _ in range(3))
+    centers = np.column_stack([rng.integers(0, 3, (K, 3)).astype(float),
+                               rng.integers(-2, H + 2, K) + rng.choice([0.0, 0.5], K),
+                               rng.integers(-2, W + 2, K) + rng.choice([0.0, 0.5], K)])
+    order = rng.permutation(K)
+    wsp = 0.3
+    labels = np.full((H, W), -1, np.int32)
+    dist = np.empty((H, W))
+    slic_module._assign(L, A, B, centers, order, step, wsp, labels, dist, bands)
+    want_d, want_l = np.full((H, W), np.inf), np.full((H, W), -1, np.int32)
+    for k in range(K):
+        l0, a0, b0, cy, cx = centers[k]
+        y0, y1 = max(0, int(cy - step)), min(H, int(cy + step) + 1)
+        x0, x1 = max(0, int(cx - step)), min(W, int(cx + step) + 1)
+        if y0 >= y1 or x0 >= x1:
+            continue
+        ys, xs = np.mgrid[y0:y1, x0:x1]
+        dl = L[y0:y1, x0:x1].astype(np.float64) - l0
+        da = A[y0:y1, x0:x1].astype(np.float64) - a0
+        db = B[y0:y1, x0:x1].astype(np.float64) - b0
+        dd = dl * dl + da * da + db * db + wsp * ((xs - cx) ** 2 + (ys - cy) ** 2)
+        better = dd < want_d[y0:y1, x0:x1]              # k ascending: a tie keeps the lower
+        want_d[y0:y1, x0:x1][better] = dd[better]
+        want_l[y0:y1, x0:x1][better] = k
+    assert np.array_equal(labels, want_l)
+    assert np.array_equal(dist, want_d)
+
+
 def test_slic_does_not_depend_on_the_threads(registry, motorcycle):
     from fusionstereo.matching.threads import n_threads, set_threads
 

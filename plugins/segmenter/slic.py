@@ -10,6 +10,35 @@ import numpy as np
 from numba import njit, prange
 
 
+@njit(cache=True, nogil=True)
+def _band_lists(centers, order, step, H, bands):
+    """The centres whose window meets each band of rows, in ``order``: band b's are
+    listed[start[b]:start[b + 1]]. Each band testing every centre cost a time that does not
+    grow with the image (bands x centres, both fixed by the count), some 10 % of the
+    assignment's time at 585 x 395 with 1500 centres."""
+    K = order.size
+    counts = np.zeros(bands + 1, np.int64)
+    first = np.empty(K, np.int64)
+    last = np.empty(K, np.int64)
+    for j in range(K):
+        cy = centers[order[j], 3]
+        y0, y1 = max(0, int(cy - step)), min(H, int(cy + step) + 1)
+        # band b holds rows [b * H // bands, (b + 1) * H // bands); row y is in band
+        # ((y + 1) * bands - 1) // H
+        first[j] = ((y0 + 1) * bands - 1) // H if y0 < y1 else 0
+        last[j] = (y1 * bands - 1) // H if y0 < y1 else -1
+        for b in range(first[j], last[j] + 1):
+            counts[b + 1] += 1
+    start = np.cumsum(counts)
+    listed = np.empty(start[bands], np.int64)
+    fill = start[:bands].copy()
+    for j in range(K):
+        for b in range(first[j], last[j] + 1):
+            listed[fill[b]] = order[j]
+            fill[b] += 1
+    return start, listed
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
     """Each pixel to the nearest centre among those whose 2S x 2S window holds it, ties to
@@ -20,13 +49,13 @@ def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
     L, A, B: the colour planes (H x W), apart so that a window's row is three contiguous
     runs and the loop vectorises."""
     H, W = L.shape
-    K = centers.shape[0]
+    start, listed = _band_lists(centers, order, step, H, bands)
     for b in prange(bands):
         r0, r1 = b * H // bands, (b + 1) * H // bands
         for y in range(r0, r1):
             dist[y, :] = np.inf
-        for j in range(K):
-            k = order[j]
+        for j in range(start[b], start[b + 1]):
+            k = listed[j]
             cy, cx = centers[k, 3], centers[k, 4]
             y0, y1 = max(r0, int(cy - step)), min(r1, int(cy + step) + 1)
             if y0 >= y1:
@@ -46,12 +75,18 @@ def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
                     dl = L[uy, ux] - l0
                     da = A[uy, ux] - a0
                     db = B[uy, ux] - b0
-                    dx = (x0 + i) - cx
+                    # through int32, which AVX2 converts to float64 four at a time (int64
+                    # took a scalar instruction a lane); exact, as columns fit in int32
+                    dx = np.float64(np.int32(x0 + i)) - cx
                     dd = dl * dl + da * da + db * db + wsp * (dx * dx + dy * dy)
-                    # selects, not a branch: the stores become masked vector stores
+                    # selects, not a branch, and every entry stored: were the distance
+                    # stored back as loaded, LLVM would drop that store and make the others
+                    # a masked vector store, slow on AMD's processors (0.86 to 0.96 of the
+                    # time without one). od + 0.0 is od (a distance is never -0.0), which
+                    # LLVM may not assume
                     od, ol = dist[uy, ux], labels[uy, ux]
                     better = (dd < od) | ((dd == od) & (k < ol))
-                    dist[uy, ux] = dd if better else od
+                    dist[uy, ux] = dd if better else od + 0.0
                     labels[uy, ux] = k if better else ol
 
 
