@@ -14,8 +14,8 @@ from numba import njit, prange
 def _band_lists(centers, order, step, H, bands):
     """The centres whose window meets each band of rows, in ``order``: band b's are
     listed[start[b]:start[b + 1]]. Each band testing every centre cost a time that does not
-    grow with the image (bands x centres, both fixed by the count), some 10 % of the
-    assignment's time at 585 x 395 with 1500 centres."""
+    grow with the image: bands x centres tests, both fixed by the count (about 47 000 a call
+    at 585 x 395 with 1500 centres, beside some 38 000 rows of windows)."""
     K = order.size
     counts = np.zeros(bands + 1, np.int64)
     first = np.empty(K, np.int64)
@@ -58,8 +58,6 @@ def _assign(L, A, B, centers, order, step, wsp, labels, dist, bands):
             k = listed[j]
             cy, cx = centers[k, 3], centers[k, 4]
             y0, y1 = max(r0, int(cy - step)), min(r1, int(cy + step) + 1)
-            if y0 >= y1:
-                continue
             x0, x1 = max(0, int(cx - step)), min(W, int(cx + step) + 1)
             l0, a0, b0 = centers[k, 0], centers[k, 1], centers[k, 2]
             # the planes indexed in place instead of five views per window row (2 to 8 % of
