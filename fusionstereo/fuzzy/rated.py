@@ -14,6 +14,7 @@ without branches or gathers: near a weighted sum's speed.
 from __future__ import annotations
 
 import numpy as np
+from ..matching.buffers import empty_volume
 from ..matching.jit import njit, prange
 
 from . import norms
@@ -92,8 +93,8 @@ CHUNK = 2048
 
 
 @njit(cache=True, nogil=True, parallel=True, fastmath=GRID_MATH)
-def _rated_volume(planes, lo, hi, knots, num, den, a0, b0, bad, row, const_den, average,
-                  consts, floor, out):
+def _rated_volume(planes, lo, hi, knots, by_knot, num, den, a0, b0, bad, row, const_den,
+                  average, consts, floor, out):
     """out (D x N float32) = (a0 + sum_i N_i(x_i)) / (b0 + sum_i D_i(x_i)) (``average``; else
     the numerator alone), x_i = planes[i] (D x N float32) clipped to [lo_i, hi_i]; N_i and
     D_i of region r piecewise linear, as alpha + beta x + sum_j gamma_j |x - knots[i, j]|
@@ -110,61 +111,126 @@ def _rated_volume(planes, lo, hi, knots, num, den, a0, b0, bad, row, const_den, 
     U = num.shape[0]
     zero, nan, no_fire = consts[0], consts[1], consts[2]
     t = lo.dtype
-    for d in prange(D):
-        cn = np.empty((S, 2 + M, CHUNK), t)
-        cd = np.empty((S, 2 + M, CHUNK), t)
-        base_n = np.empty(CHUNK, t)
-        base_d = np.empty(CHUNK, t)
-        flag = np.empty(CHUNK, t)
-        sn = np.empty(CHUNK, t)
-        sd = np.empty(CHUNK, t)
-        xs = np.empty(CHUNK, t)
-        for s0 in range(0, N, CHUNK):
+    if U > 1:
+        # chunks outermost: a chunk's coefficients, gathered once, serve every disparity
+        for c in prange((N + CHUNK - 1) // CHUNK):
+            s0 = c * CHUNK
             n = min(CHUNK, N - s0)
-            if U > 1 or s0 == 0:
-                for k in range(n):
-                    u = row[s0 + k]
-                    total = b0[u]
-                    for i in range(S):
-                        for j in range(2 + M):
-                            cn[i, j, k] = num[u, i, j]
-                            cd[i, j, k] = den[u, i, j]
-                        total += den[u, i, 0]
-                    base_n[k] = a0[u]
-                    base_d[k] = (1.0 / total if total > floor else 0.0) if const_den else b0[u]
-                    flag[k] = nan if bad[u] else zero
+            cn = np.empty((S, 2 + M, CHUNK), t)
+            cd = np.empty((S, 2 + M, CHUNK), t)
+            base_n = np.empty(CHUNK, t)
+            base_d = np.empty(CHUNK, t)
+            sn = np.empty(CHUNK, t)
+            sd = np.empty(CHUNK, t)
+            xs = np.empty(CHUNK, t)
             for k in range(n):
-                sn[k] = base_n[k] + flag[k]
-                sd[k] = base_d[k]
-            for i in range(S):
-                p = planes[i][d, s0:s0 + n]
-                l, h = lo[i], hi[i]
+                u = row[s0 + k]
+                total = b0[u]
+                for i in range(S):
+                    for j in range(2 + M):
+                        cn[i, j, k] = num[u, i, j]
+                        cd[i, j, k] = den[u, i, j]
+                    total += den[u, i, 0]
+                base_n[k] = a0[u] + (nan if bad[u] else zero)
+                base_d[k] = (1.0 / total if total > floor else 0.0) if const_den else b0[u]
+            for d in range(D):
                 for k in range(n):
-                    x = p[k]
-                    q = min(max(x, l), h)
-                    xs[k] = q
-                    sn[k] += cn[i, 0, k] + cn[i, 1, k] * q + x * zero
-                if not const_den:
+                    sn[k] = base_n[k]
+                    sd[k] = base_d[k]
+                for i in range(S):
+                    p = planes[i][d, s0:s0 + n]
+                    l, h = lo[i], hi[i]
                     for k in range(n):
-                        sd[k] += cd[i, 0, k] + cd[i, 1, k] * xs[k]
-                for j in range(M):
-                    kn = knots[i, j]
-                    gn = cn[i, 2 + j]
-                    for k in range(n):
-                        sn[k] += gn[k] * abs(xs[k] - kn)
+                        x = p[k]
+                        q = min(max(x, l), h)
+                        xs[k] = q
+                        sn[k] += cn[i, 0, k] + cn[i, 1, k] * q + x * zero
                     if not const_den:
-                        gd = cd[i, 2 + j]
                         for k in range(n):
-                            sd[k] += gd[k] * abs(xs[k] - kn)
-            o = out[d, s0:s0 + n]
+                            sd[k] += cd[i, 0, k] + cd[i, 1, k] * xs[k]
+                    for j in range(M):
+                        kn = knots[i, j]
+                        gn = cn[i, 2 + j]
+                        for k in range(n):
+                            sn[k] += gn[k] * abs(xs[k] - kn)
+                        if not const_den:
+                            gd = cd[i, 2 + j]
+                            for k in range(n):
+                                sd[k] += gd[k] * abs(xs[k] - kn)
+                _ratio(sn, sd, n, average, const_den, no_fire, zero, floor, out[d, s0:s0 + n])
+        return
+    # one row (the pair's own confidences): every coefficient is a number, laid out nowhere
+    total = b0[0]
+    for i in range(S):
+        total += den[0, i, 0]
+    cn = np.empty((S, 2 + M), t)          # in the sums' dtype, as the chunks' copies are
+    cd = np.empty((S, 2 + M), t)
+    first = np.empty(2, t)
+    cn[:] = num[0]
+    cd[:] = den[0]
+    first[0] = a0[0]
+    first[0] += nan if bad[0] else zero
+    first[1] = (1.0 / total if total > floor else 0.0) if const_den else b0[0]
+    # one pass, the sums in registers: len(planes) and len(by_knot) are constants of the
+    # compiled code, so its loops over the costs and the knots unroll
+    for d in prange(D):
+        o = out[d]
+        for k in range(N):
+            vn, vd = first[0], first[1]
+            for i in range(len(planes)):
+                x = planes[i][d, k]
+                q = min(max(x, lo[i]), hi[i])
+                vn += cn[i, 0] + cn[i, 1] * q + x * zero
+                if not const_den:
+                    vd += cd[i, 0] + cd[i, 1] * q
+                for j in range(len(by_knot)):
+                    a = abs(q - by_knot[j][i])
+                    vn += cn[i, 2 + j] * a
+                    if not const_den:
+                        vd += cd[i, 2 + j] * a
             if not average:
-                o[:] = sn[:n]
+                o[k] = vn
             elif const_den:
-                for k in range(n):
-                    o[k] = sn[k] * sd[k] if sd[k] > 0.0 else no_fire + sn[k] * zero
+                o[k] = vn * vd if vd > 0.0 else no_fire + vn * zero
             else:
-                for k in range(n):
-                    o[k] = sn[k] / sd[k] if sd[k] > floor else no_fire + sn[k] * zero
+                o[k] = vn / vd if vd > floor else no_fire + vn * zero
+
+
+@njit(cache=True, nogil=True, inline="always", fastmath=GRID_MATH)
+def _ratio(sn, sd, n, average, const_den, no_fire, zero, floor, o):
+    """o = the numerator sums sn[:n] (``average`` off), times sd (``const_den``: sd holds the
+    inverse denominator, 0 where no rule fires) or over it; ``no_fire`` where it is 0."""
+    if not average:
+        o[:] = sn[:n]
+    elif const_den:
+        for k in range(n):
+            o[k] = sn[k] * sd[k] if sd[k] > 0.0 else no_fire + sn[k] * zero
+    else:
+        for k in range(n):
+            o[k] = sn[k] / sd[k] if sd[k] > floor else no_fire + sn[k] * zero
+
+
+def _one_value(plane: np.ndarray):
+    """The value of a plane that holds one (a pair's confidence), else None."""
+    if plane.size and not any(plane.strides):
+        return float(plane.flat[0])
+    lo, hi = plane.min(), plane.max()         # NaN in either: not one value
+    return float(lo) if lo == hi else None
+
+
+def confidence_rows(planes: list[np.ndarray], n: int):
+    """(distinct rows of the confidences, float64 with NaN as inf; each region's row index)
+    for per-region planes of n values each: one row when every plane holds one value (the
+    pair's own), without a pass over them beyond their minimum and maximum."""
+    if not planes:
+        return np.zeros((1, 0)), np.zeros(n, np.int64)
+    ones = [_one_value(p) for p in planes]
+    if all(v is not None for v in ones):
+        return np.asarray([ones], np.float64), np.zeros(n, np.int64)
+    rows = np.stack([np.asarray(p, np.float64).reshape(n) for p in planes], axis=1)
+    rows = np.where(np.isnan(rows), np.inf, rows)
+    unique, row = np.unique(rows, axis=0, return_inverse=True)
+    return unique, row.reshape(n).astype(np.int64)
 
 
 def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
@@ -182,16 +248,7 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     # the rules are fired once per distinct row of confidences (one row for the pair's own,
     # such as noise and blur; up to one per region for a window's, such as texture)
     conf_idx = [i for i, r in enumerate(per_region) if r]
-    rows = np.stack([np.asarray(planes[i], np.float64).reshape(n) for i in conf_idx], axis=1) \
-        if conf_idx else np.zeros((n, 0))
-    rows = np.where(np.isnan(rows), np.inf, rows)
-    if conf_idx and (rows == rows[:1]).all():
-        unique, row = rows[:1], np.zeros(n, np.int64)
-    elif conf_idx:
-        unique, row = np.unique(rows, axis=0, return_inverse=True)
-        row = row.reshape(n).astype(np.int64)
-    else:
-        unique, row = np.zeros((1, 0)), np.zeros(n, np.int64)
+    unique, row = confidence_rows([planes[i] for i in conf_idx], n)
     u = unique.shape[0]
     nan = np.isinf(unique).any(axis=1) if conf_idx else np.zeros(1, bool)
     conf = {i: np.clip(np.where(np.isinf(unique[:, k]), system.inputs[i].range[0], unique[:, k]),
@@ -243,8 +300,10 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     # the abs form's float64 sums leave about 1e-15 of the largest denominator where the
     # exact one is 0 (no rule fires)
     floor = 1e-12 * max(float(np.abs(den_c).sum(axis=(1, 2)).max() + np.abs(b0).max()), 1e-30)
-    out = np.empty((D, row.size), np.float32)
-    _rated_volume(planes_c, lo, hi, knot_table.astype(dtype), num_c, den_c, a0, b0, nan, row,
+    out = empty_volume((D, row.size), np.float32)
+    knot_table = knot_table.astype(dtype)
+    by_knot = tuple(np.ascontiguousarray(knot_table[:, j]) for j in range(M))
+    _rated_volume(planes_c, lo, hi, knot_table, by_knot, num_c, den_c, a0, b0, nan, row,
                   const_den, system.defuzz == "wtaver", np.array([0.0, np.nan, no_fire], dtype),
                   floor, out)
     return out.reshape((D,) + tuple(region))
