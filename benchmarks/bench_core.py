@@ -26,11 +26,12 @@ from skimage import segmentation as sks
 
 from record import figure, write
 
-from fusionstereo import FuseContext, get_registry
+from fusionstereo import FuseContext, fuzzy, get_registry
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
 from fusionstereo.matching.threads import n_threads, set_threads
 from fusionstereo.matching.types import StereoPair, Support
+from fusionstereo_plugins.fuser import following
 from fusionstereo_plugins.matcher import grey_u8
 
 COST_TARGET = {"nmi": 3.0}            # x SGBM; every other cost 1.5
@@ -49,10 +50,11 @@ PAPER = {
 
 
 def fuzzy_fuser(b, reg, support, rulebase, inputs, repeats=None):
-    """The fuzzy fuser (``rulebase`` over ``inputs``) against the weighted sum in the
-    default's pixel mode, on the same fresh scores each repeat, its table (if any) built
-    before the first."""
-    costs = [reg.create("cost", n) for n in ("census", "zncc")]
+    """The fuzzy fuser (``rulebase`` over ``inputs``, else over the costs it rates) against
+    the weighted sum of the same costs in the default's pixel mode, on the same fresh scores
+    each repeat, its table (if any) built before the first."""
+    named = inputs or following.rated_costs(fuzzy.load(rulebase))
+    costs = [reg.create("cost", n) for n in named if n in reg.names("cost")]
     wsum = reg.create("fuser", "weighted-sum")
     fz = reg.create("fuser", "fuzzy", {"rulebase": rulebase, "radius": 5, "inputs": inputs})
     ratios, seconds = [], []
@@ -76,7 +78,7 @@ def fuzzy_fuser(b, reg, support, rulebase, inputs, repeats=None):
     b.figures[f"fuse {rulebase} / weighted sum"] = figure(r, "x weighted sum", (min(ratios), max(ratios)), 1.5)
     print(f"{'fuse: ' + rulebase + ' / weighted sum':44s} {tf:8.3f} s {r:7.2f} x wsum "
           f"[{min(ratios):.2f}-{max(ratios):.2f}]  <= 1.5 x  {'MET' if met else 'MISSED'} "
-          f"(weighted sum {tw * 1000:.0f} ms)")
+          f"(weighted sum of {', '.join(c.name for c in costs)} {tw * 1000:.0f} ms)")
 
 
 class Bench:
