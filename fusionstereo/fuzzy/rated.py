@@ -58,12 +58,14 @@ def unsupported(system: FuzzySystem, per_region: tuple[bool, ...]) -> str | None
 
 
 def _rule_constants(system, conf, per_region, n):
-    """Per rule: its strength from the per-region inputs (n values, weight applied), its
-    score input (or -1) with the term, and its consequent's constant."""
+    """The rules grouped by what they read of the per-region inputs: the strength of each
+    distinct such reading (its terms, NOTs, hedges and connection; n values each), and per
+    rule the index of its reading, its score input (or -1) with the term, its weight and
+    its consequent's constant (None without one)."""
     tnorm, snorm = norms.TNORMS[system.and_method], norms.SNORMS[system.or_method]
-    out = []
+    degrees, readings, strengths, out = {}, {}, [], []
     for rule in system.rules:
-        parts, score = [], (-1, None)
+        parts, score, key = [], (-1, None), []
         for i, t in enumerate(rule.antecedent):
             if t == 0:
                 continue
@@ -71,143 +73,133 @@ def _rule_constants(system, conf, per_region, n):
             if not per_region[i]:
                 score = (i, (term, t < 0))
                 continue
-            d = evaluate_mf(term.kind, term.params, conf[i])
             h = rule.hedge(i)
-            if h != 1.0:
-                d = d ** h
-            parts.append(1.0 - d if t < 0 else d)
-        g = np.ones(n)
-        if parts:
-            op = tnorm if rule.connection == "and" else snorm
-            g = parts[0]
-            for p in parts[1:]:
-                g = op(g, p)
+            if (i, t, h) not in degrees:
+                d = evaluate_mf(term.kind, term.params, conf[i])
+                if h != 1.0:
+                    d = d ** h
+                degrees[i, t, h] = 1.0 - d if t < 0 else d
+            parts.append(degrees[i, t, h])
+            key.append((i, t, h))
+        key = (tuple(key), rule.connection if len(key) > 1 else "")
+        if key not in readings:
+            g = np.ones(n)
+            if parts:
+                op = tnorm if rule.connection == "and" else snorm
+                g = parts[0]
+                for p in parts[1:]:
+                    g = op(g, p)
+            readings[key] = len(strengths)
+            strengths.append(np.broadcast_to(np.asarray(g, np.float64), (n,)))
         c = rule.consequent[0]
         value = system.outputs[0].terms[c - 1].params[0] if c else None
-        out.append((np.asarray(g, np.float64) * rule.weight, score, value))
-    return out
+        out.append((readings[key], score, rule.weight, value))
+    return np.stack(strengths, axis=1), out
 
 
-# pixels per chunk of the kernel: its sums and coefficients stay in a core's cache
-CHUNK = 2048
+# fast-math without reordering the sums (nor nnan/ninf): a voxel's value is then the same
+# whichever way its loop is compiled
+IN_ORDER = GRID_MATH - {"reassoc"}
+
+# regions per chunk of the kernel where the coefficients differ between regions: the
+# chunk's coefficients (a few float32 per cost and region) stay in a core's L2 cache
+CHUNK = 1024
 
 
-@njit(cache=True, nogil=True, parallel=True, fastmath=GRID_MATH)
-def _rated_volume(planes, lo, hi, knots, by_knot, num, den, a0, b0, bad, row, const_den,
-                  average, consts, floor, out):
-    """out (D x N float32) = (a0 + sum_i N_i(x_i)) / (b0 + sum_i D_i(x_i)) (``average``; else
-    the numerator alone), x_i = planes[i] (D x N float32) clipped to [lo_i, hi_i]; N_i and
-    D_i of region r piecewise linear, as alpha + beta x + sum_j gamma_j |x - knots[i, j]|
-    with the coefficients num[row[r], i] and den[row[r], i] (alpha, beta, gammas; padding
-    gammas 0), a0, b0 of row[r]. ``const_den``: every D_i constant (its terms a partition
+@njit(cache=True, nogil=True, parallel=True, fastmath=IN_ORDER)
+def _rated_volume(planes, lo, hi, by_knot, G, num, den, bases, bad, const_den, average, consts,
+                  floor, out):
+    """out (D x N float32) = (a(r) + sum_i N_i(x_i)) / (b(r) + sum_i D_i(x_i)) (``average``;
+    else the numerator alone), x_i = planes[i] (D x N float32) clipped to [lo_i, hi_i]; N_i
+    and D_i of region r piecewise linear, as alpha + beta x + sum_j gamma_j |x - by_knot[j][i]|
+    with the coefficients (alpha, beta, gammas; padding gammas 0) G[r] @ num[:, i] and
+    G[r] @ den[:, i], a(r) and b(r) G[r] @ bases (G: the strengths of the rules' readings of
+    the confidences at each region, one row of them (G.shape[0] == 1) serving every region
+    when they are the pair's own). ``const_den``: every D_i constant (its terms a partition
     of unity), so the denominator is one number per region. ``consts``: (0, NaN, the no-fire
-    value) in the dtype the sums are taken in (that of ``lo``, ``hi``, ``knots``); the
+    value) in the dtype the sums are taken in (that of ``lo``, ``hi``, ``by_knot``); the
     no-fire value where the denominator is at most ``floor``; NaN where a plane is NaN
-    (carried as x * 0) or ``bad`` marks the row. Per chunk of pixels a vector loop per
-    input and knot, without branches or gathers: with one row of coefficients (the pair's
-    own confidences) they are laid out once per disparity plane, else gathered per chunk."""
+    (carried as x * 0) or ``bad`` marks the region. One pass per voxel, the sums in
+    registers: len(planes) and len(by_knot) are constants of the compiled code, so its loops
+    over costs and knots unroll and the loop over regions is a vector loop without branches
+    or gathers."""
     D, N = out.shape
-    S, M = knots.shape
-    U = num.shape[0]
-    zero, nan, no_fire = consts[0], consts[1], consts[2]
-    t = lo.dtype
-    if U > 1:
-        # chunks outermost: a chunk's coefficients, gathered once, serve every disparity
-        for c in prange((N + CHUNK - 1) // CHUNK):
-            s0 = c * CHUNK
-            n = min(CHUNK, N - s0)
-            cn = np.empty((S, 2 + M, CHUNK), t)
-            cd = np.empty((S, 2 + M, CHUNK), t)
-            base_n = np.empty(CHUNK, t)
-            base_d = np.empty(CHUNK, t)
-            sn = np.empty(CHUNK, t)
-            sd = np.empty(CHUNK, t)
-            xs = np.empty(CHUNK, t)
-            for k in range(n):
-                u = row[s0 + k]
-                total = b0[u]
-                for i in range(S):
-                    for j in range(2 + M):
-                        cn[i, j, k] = num[u, i, j]
-                        cd[i, j, k] = den[u, i, j]
-                    total += den[u, i, 0]
-                base_n[k] = a0[u] + (nan if bad[u] else zero)
-                base_d[k] = (1.0 / total if total > floor else 0.0) if const_den else b0[u]
-            for d in range(D):
-                for k in range(n):
-                    sn[k] = base_n[k]
-                    sd[k] = base_d[k]
-                for i in range(S):
-                    p = planes[i][d, s0:s0 + n]
-                    l, h = lo[i], hi[i]
-                    for k in range(n):
-                        x = p[k]
-                        q = min(max(x, l), h)
-                        xs[k] = q
-                        sn[k] += cn[i, 0, k] + cn[i, 1, k] * q + x * zero
-                    if not const_den:
-                        for k in range(n):
-                            sd[k] += cd[i, 0, k] + cd[i, 1, k] * xs[k]
-                    for j in range(M):
-                        kn = knots[i, j]
-                        gn = cn[i, 2 + j]
-                        for k in range(n):
-                            sn[k] += gn[k] * abs(xs[k] - kn)
-                        if not const_den:
-                            gd = cd[i, 2 + j]
-                            for k in range(n):
-                                sd[k] += gd[k] * abs(xs[k] - kn)
-                _ratio(sn, sd, n, average, const_den, no_fire, zero, floor, out[d, s0:s0 + n])
+    if G.shape[0] == 1:
+        cn, cd, base = _laid_out(G, num, den, bases, bad, 0, 1, const_den, consts, floor, lo.dtype)
+        for d in prange(D):
+            o = out[d]
+            for k in range(N):
+                o[k] = _voxel(planes, d, k, lo, hi, by_knot, cn, cd, base, 0, const_den,
+                              average, consts, floor)
         return
-    # one row (the pair's own confidences): every coefficient is a number, laid out nowhere
-    total = b0[0]
-    for i in range(S):
-        total += den[0, i, 0]
-    cn = np.empty((S, 2 + M), t)          # in the sums' dtype, as the chunks' copies are
-    cd = np.empty((S, 2 + M), t)
-    first = np.empty(2, t)
-    cn[:] = num[0]
-    cd[:] = den[0]
-    first[0] = a0[0]
-    first[0] += nan if bad[0] else zero
-    first[1] = (1.0 / total if total > floor else 0.0) if const_den else b0[0]
-    # one pass, the sums in registers: len(planes) and len(by_knot) are constants of the
-    # compiled code, so its loops over the costs and the knots unroll
-    for d in prange(D):
-        o = out[d]
-        for k in range(N):
-            vn, vd = first[0], first[1]
-            for i in range(len(planes)):
-                x = planes[i][d, k]
-                q = min(max(x, lo[i]), hi[i])
-                vn += cn[i, 0] + cn[i, 1] * q + x * zero
-                if not const_den:
-                    vd += cd[i, 0] + cd[i, 1] * q
-                for j in range(len(by_knot)):
-                    a = abs(q - by_knot[j][i])
-                    vn += cn[i, 2 + j] * a
-                    if not const_den:
-                        vd += cd[i, 2 + j] * a
-            if not average:
-                o[k] = vn
-            elif const_den:
-                o[k] = vn * vd if vd > 0.0 else no_fire + vn * zero
-            else:
-                o[k] = vn / vd if vd > floor else no_fire + vn * zero
+    for c in prange((N + CHUNK - 1) // CHUNK):
+        # a chunk's coefficients, laid out once for every disparity
+        s0 = c * CHUNK
+        n = min(CHUNK, N - s0)
+        cn, cd, base = _laid_out(G, num, den, bases, bad, s0, n, const_den, consts, floor, lo.dtype)
+        for d in range(D):
+            o = out[d, s0:s0 + n]
+            for k in range(n):
+                o[k] = _voxel(planes, d, s0 + k, lo, hi, by_knot, cn, cd, base, k, const_den,
+                              average, consts, floor)
 
 
-@njit(cache=True, nogil=True, inline="always", fastmath=GRID_MATH)
-def _ratio(sn, sd, n, average, const_den, no_fire, zero, floor, o):
-    """o = the numerator sums sn[:n] (``average`` off), times sd (``const_den``: sd holds the
-    inverse denominator, 0 where no rule fires) or over it; ``no_fire`` where it is 0."""
+@njit(cache=True, nogil=True, inline="always", fastmath=IN_ORDER)
+def _laid_out(G, num, den, bases, bad, s0, n, const_den, consts, floor, t):
+    """The coefficients of regions s0 .. s0 + n in dtype t, the region last (so that a vector
+    loop over regions reads them in order): numerator's and denominator's (S x W x n), and
+    the base of each sum (2 x n: a with NaN where ``bad``, and b, or the inverse of the
+    constant denominator, 0 where no rule fires)."""
+    R, S, W = num.shape
+    zero, nan = consts[0], consts[1]
+    cn = np.empty((S, W, n), t)
+    cd = np.empty((S, W, n), t)
+    base = np.empty((2, n), t)
+    for k in range(n):
+        g = G[s0 + k]
+        a, b = 0.0, 0.0
+        for r in range(R):
+            a += g[r] * bases[r, 0]
+            b += g[r] * bases[r, 1]
+        total = b
+        for i in range(S):
+            for j in range(W):
+                vn, vd = 0.0, 0.0
+                for r in range(R):
+                    vn += g[r] * num[r, i, j]
+                    vd += g[r] * den[r, i, j]
+                cn[i, j, k] = vn
+                cd[i, j, k] = vd
+                if j == 0:
+                    total += vd
+        base[0, k] = a
+        base[0, k] += nan if bad[s0 + k] else zero
+        base[1, k] = (1.0 / total if total > floor else 0.0) if const_den else b
+    return cn, cd, base
+
+
+@njit(cache=True, nogil=True, inline="always", fastmath=IN_ORDER)
+def _voxel(planes, d, k, lo, hi, by_knot, cn, cd, base, col, const_den, average, consts, floor):
+    """_rated_volume's value at disparity d and region k, its coefficients in column ``col``
+    of cn, cd and base (0 for every region where there is one row of them)."""
+    zero, no_fire = consts[0], consts[2]
+    vn, vd = base[0, col], base[1, col]
+    for i in range(len(planes)):
+        x = planes[i][d, k]
+        q = min(max(x, lo[i]), hi[i])
+        vn += cn[i, 0, col] + cn[i, 1, col] * q + x * zero
+        if not const_den:
+            vd += cd[i, 0, col] + cd[i, 1, col] * q
+        for j in range(len(by_knot)):
+            a = abs(q - by_knot[j][i])
+            vn += cn[i, 2 + j, col] * a
+            if not const_den:
+                vd += cd[i, 2 + j, col] * a
     if not average:
-        o[:] = sn[:n]
-    elif const_den:
-        for k in range(n):
-            o[k] = sn[k] * sd[k] if sd[k] > 0.0 else no_fire + sn[k] * zero
-    else:
-        for k in range(n):
-            o[k] = sn[k] / sd[k] if sd[k] > floor else no_fire + sn[k] * zero
+        return vn
+    if const_den:
+        return vn * vd if vd > 0.0 else no_fire + vn * zero
+    return vn / vd if vd > floor else no_fire + vn * zero
 
 
 def _one_value(plane: np.ndarray):
@@ -218,19 +210,16 @@ def _one_value(plane: np.ndarray):
     return float(lo) if lo == hi else None
 
 
-def confidence_rows(planes: list[np.ndarray], n: int):
-    """(distinct rows of the confidences, float64 with NaN as inf; each region's row index)
-    for per-region planes of n values each: one row when every plane holds one value (the
-    pair's own), without a pass over them beyond their minimum and maximum."""
+def confidence_rows(planes: list[np.ndarray], n: int) -> np.ndarray:
+    """The confidences' values as rows (float64, one column per plane): one row when every
+    plane holds one value (the pair's own), found without a pass over them beyond their
+    minimum and maximum; else a row per region (of n)."""
     if not planes:
-        return np.zeros((1, 0)), np.zeros(n, np.int64)
+        return np.zeros((1, 0))
     ones = [_one_value(p) for p in planes]
     if all(v is not None for v in ones):
-        return np.asarray([ones], np.float64), np.zeros(n, np.int64)
-    rows = np.stack([np.asarray(p, np.float64).reshape(n) for p in planes], axis=1)
-    rows = np.where(np.isnan(rows), np.inf, rows)
-    unique, row = np.unique(rows, axis=0, return_inverse=True)
-    return unique, row.reshape(n).astype(np.int64)
+        return np.asarray([ones], np.float64)
+    return np.stack([np.asarray(p, np.float64).reshape(n) for p in planes], axis=1)
 
 
 def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
@@ -245,52 +234,54 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     region = planes[score_idx[0]].shape[1:]
     D = planes[score_idx[0]].shape[0]
     n = int(np.prod(region))
-    # the rules are fired once per distinct row of confidences (one row for the pair's own,
-    # such as noise and blur; up to one per region for a window's, such as texture)
+    # the rules' confidence terms are read once for the pair's own confidences (noise, blur),
+    # else once per region (a window's, such as texture)
     conf_idx = [i for i, r in enumerate(per_region) if r]
-    unique, row = confidence_rows([planes[i] for i in conf_idx], n)
-    u = unique.shape[0]
-    nan = np.isinf(unique).any(axis=1) if conf_idx else np.zeros(1, bool)
-    conf = {i: np.clip(np.where(np.isinf(unique[:, k]), system.inputs[i].range[0], unique[:, k]),
+    rows = confidence_rows([planes[i] for i in conf_idx], n)
+    u = rows.shape[0]
+    nan = np.isnan(rows).any(axis=1)
+    conf = {i: np.clip(np.where(np.isnan(rows[:, k]), system.inputs[i].range[0], rows[:, k]),
                        *system.inputs[i].range) for k, i in enumerate(conf_idx)}
-    rules = _rule_constants(system, conf, per_region, u)
-    n = u
-    a0, b0 = np.zeros(n), np.zeros(n)
-    per_score = {i: (knots(system, i), [], []) for i in score_idx}
-    for g, (i, term), value in rules:
+    # each rule's strength is that of its reading of the confidences (G, u x readings)
+    # times its score term's degree: the sums are G times per-reading tables of constants
+    G, rules = _rule_constants(system, conf, per_region, u)
+    R = G.shape[1]
+    base_a, base_b = np.zeros(R), np.zeros(R)
+    at = {i: knots(system, i) for i in score_idx}
+    per_score = {i: (k, np.zeros((R, k.size)), np.zeros((R, k.size))) for i, k in at.items()}
+    for r, (i, term), weight, value in rules:
         if value is None:
             continue
         if i < 0:
-            a0 += g * value
-            b0 += g
+            base_a[r] += weight * value
+            base_b[r] += weight
             continue
-        k, rows_a, rows_b = per_score[i]
+        k, ta, tb = per_score[i]
         t, negated = term
         mu = evaluate_mf(t.kind, t.params, k)
         mu = 1.0 - mu if negated else mu
-        rows_a.append((g, mu * value))
-        rows_b.append((g, mu))
-    # each score input's sums as alpha + beta x + sum of gamma |x - knot| per row (its knots
-    # padded to the widest input's count with gammas of 0)
+        ta[r] += weight * (mu * value)
+        tb[r] += weight * mu
+    # each score input's sums as alpha + beta x + sum of gamma |x - knot| per reading (its
+    # knots padded to the widest input's count with gammas of 0); the form is linear in the
+    # values, so a region's coefficients are G's row times these
     M = max(max(per_score[i][0].size for i in score_idx) - 2, 1)
     S = len(score_idx)
     knot_table = np.zeros((S, M))
-    num_c, den_c = np.zeros((n, S, 2 + M)), np.zeros((n, S, 2 + M))
+    num_r, den_r = np.zeros((R, S, 2 + M)), np.zeros((R, S, 2 + M))
     for col, i in enumerate(score_idx):
-        k, rows_a, rows_b = per_score[i]
-        a = sum((np.outer(g, m) for g, m in rows_a), np.zeros((n, k.size)))
-        b = sum((np.outer(g, m) for g, m in rows_b), np.zeros((n, k.size)))
+        k, ta, tb = per_score[i]
         knot_table[col, :k.size - 2] = k[1:-1]
-        num_c[:, col, :k.size] = abs_form(k, a)
-        den_c[:, col, :k.size] = abs_form(k, b)
+        num_r[:, col, :k.size] = abs_form(k, ta)
+        den_r[:, col, :k.size] = abs_form(k, tb)
     # float32 sums when the denominator is constant (their rounding, some 1e-7 of the
     # coefficients, stays that small in the output: twice float64's speed); else float64,
     # as near a root of the denominator the ratio magnifies their rounding
-    const_den = not np.any(den_c[:, :, 1:])
+    const_den = not np.any(den_r[:, :, 1:])
     dtype = np.float32 if const_den else np.float64
     lo = np.array([system.inputs[i].range[0] for i in score_idx], dtype)
     hi = np.array([system.inputs[i].range[1] for i in score_idx], dtype)
-    planes_c = tuple(np.ascontiguousarray(planes[i], np.float32).reshape(D, row.size)
+    planes_c = tuple(np.ascontiguousarray(planes[i], np.float32).reshape(D, n)
                      for i in score_idx)
     no_fire = system.outputs[0].range[0] * 0.5 + system.outputs[0].range[1] * 0.5
     if system.no_fire == "nan":
@@ -298,12 +289,12 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     elif system.no_fire != "midpoint":
         no_fire = float(system.no_fire)
     # the abs form's float64 sums leave about 1e-15 of the largest denominator where the
-    # exact one is 0 (no rule fires)
-    floor = 1e-12 * max(float(np.abs(den_c).sum(axis=(1, 2)).max() + np.abs(b0).max()), 1e-30)
-    out = empty_volume((D, row.size), np.float32)
-    knot_table = knot_table.astype(dtype)
-    by_knot = tuple(np.ascontiguousarray(knot_table[:, j]) for j in range(M))
-    _rated_volume(planes_c, lo, hi, knot_table, by_knot, num_c, den_c, a0, b0, nan, row,
-                  const_den, system.defuzz == "wtaver", np.array([0.0, np.nan, no_fire], dtype),
-                  floor, out)
+    # exact one is 0 (no rule fires), a bound of which G's largest strengths give
+    top = G.max(axis=0)
+    floor = 1e-12 * max(float(top @ (np.abs(den_r).sum(axis=(1, 2)) + np.abs(base_b))), 1e-30)
+    out = empty_volume((D, n), np.float32)
+    by_knot = tuple(np.ascontiguousarray(knot_table[:, j], dtype) for j in range(M))
+    _rated_volume(planes_c, lo, hi, by_knot, np.ascontiguousarray(G), num_r, den_r,
+                  np.stack([base_a, base_b], axis=1), nan, const_den, system.defuzz == "wtaver",
+                  np.array([0.0, np.nan, no_fire], dtype), floor, out)
     return out.reshape((D,) + tuple(region))
