@@ -19,7 +19,7 @@ from ..matching.jit import njit, prange
 
 from . import norms
 from .membership import PIECEWISE_LINEAR as PIECEWISE
-from .membership import evaluate_mf
+from .membership import as_trapezoid, evaluate_mf
 from .system import FuzzySystem
 from .volume import abs_form
 from .volume_kernels import GRID_MATH
@@ -31,6 +31,20 @@ def knots(system: FuzzySystem, i: int) -> np.ndarray:
     lo, hi = v.range
     corners = [p for t in v.terms if t.kind in PIECEWISE for p in t.params if lo < p < hi]
     return np.unique(np.asarray([lo, hi, *corners], np.float64))
+
+
+# the least run of a score term's edge, as a share of its input's range: a steeper edge is
+# a jump the knots' linear pieces would smooth over (or whose float32 sums lose digits)
+LEAST_EDGE = 1e-2
+
+
+def _steep(term, span) -> bool:
+    """Whether a piecewise-linear term rises or falls inside ``span`` over less than
+    LEAST_EDGE of it."""
+    lo, hi = span
+    a, b, c, d = as_trapezoid(term.kind, term.params)
+    return any(np.isfinite(e0) and np.isfinite(e1) and e1 - e0 < LEAST_EDGE * (hi - lo)
+               and e0 < hi and e1 > lo for e0, e1 in ((a, b), (c, d)))
 
 
 def unsupported(system: FuzzySystem, per_region: tuple[bool, ...]) -> str | None:
@@ -48,8 +62,11 @@ def unsupported(system: FuzzySystem, per_region: tuple[bool, ...]) -> str | None
             return f"rule {k}: a NOT or hedge on its consequent"
         if scores:
             i = scores[0]
-            if system.inputs[i].terms[abs(rule.antecedent[i]) - 1].kind not in PIECEWISE:
+            term = system.inputs[i].terms[abs(rule.antecedent[i]) - 1]
+            if term.kind not in PIECEWISE:
                 return f"rule {k}: a score term that is not piecewise linear"
+            if _steep(term, system.inputs[i].range):
+                return f"rule {k}: a score term that jumps, or nearly ({term.name})"
             if rule.hedge(i) != 1.0:
                 return f"rule {k}: a hedge on a score"
             if others and (rule.connection != "and" or system.and_method != "prod"):
@@ -266,6 +283,7 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     # knots padded to the widest input's count with gammas of 0); the form is linear in the
     # values, so a region's coefficients are G's row times these
     M = max(max(per_score[i][0].size for i in score_idx) - 2, 1)
+    M = 1 << (M - 1).bit_length() if M > 2 else 2    # few widths, few compiled kernels
     S = len(score_idx)
     knot_table = np.zeros((S, M))
     num_r, den_r = np.zeros((R, S, 2 + M)), np.zeros((R, S, 2 + M))
