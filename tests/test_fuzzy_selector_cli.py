@@ -147,3 +147,25 @@ def test_fis_show_keeps_long_term_names_apart(tmp_path):
     for row in table:
         cells = [c for c in row.split("  ") if c.strip()]
         assert [c.strip() for c in cells][1:] and all(c.strip() in names for c in cells), row
+
+
+@pytest.mark.parametrize("rulebase", ["fusion-rated", "fusion-confidence"])
+def test_fis_surface_draws_a_sugeno_output_as_its_singletons(rulebase, monkeypatch, tmp_path):
+    """A Sugeno output's panel shows each term as a singleton at its value (a linear term's
+    with the inputs at their midpoints), not an empty panel."""
+    from fusionstereo import fuzzy
+    from fusionstereo.fuzzy import plots
+    drawn = {}
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path: drawn.setdefault("fig", fig))
+    system = fuzzy.load(rulebase)
+    plots.surface_figure(system, tmp_path / "s.png")
+    out = system.outputs[0]
+    panel = next(ax for ax in drawn["fig"].axes if ax.get_title() == f"output {out.name}")
+    mids = [0.5 * (v.range[0] + v.range[1]) for v in system.inputs]
+    want = sorted(t.params[0] if t.kind == "constant"
+                  else t.params[-1] + sum(c * m for c, m in zip(t.params, mids)) for t in out.terms)
+    got = sorted(float(line.get_xdata()[0]) for line in panel.get_lines())
+    assert got == pytest.approx(want) and len(got) == len(out.terms)
+    assert [t.get_text().split(" (")[0] for t in panel.get_legend().get_texts()] == [t.name for t in out.terms]
+    import matplotlib.pyplot as plt
+    plt.close(drawn["fig"])
