@@ -93,15 +93,18 @@ def test_builtin_designs_pass(registry, name):
     assert report.passed, str(report)
 
 
-def test_plugins_check_cli_table():
+def test_plugins_check_cli_table(tmp_path):
+    """The checks' table; and nothing written in the working directory (hypothesis keeps
+    its .hypothesis/ folder elsewhere for the run)."""
     import subprocess
     import sys
     out = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "plugins", "--check", "--kind", "cost",
-                          "--examples", "10"], capture_output=True, text=True)
+                          "--examples", "10"], capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     lines = [l for l in out.stdout.splitlines() if l.startswith(("PASS", "FAIL"))]
     assert len(lines) >= 9 * 3 and all(l.startswith("PASS") for l in lines)
     assert any("census" in l and "invariance: monotonic" in l for l in lines)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_every_name_the_docs_give_the_kit_is_exported():

@@ -1,6 +1,7 @@
 """``fusionstereo plugins``: list installed plugins, or run the kit's contract checks on them."""
 from __future__ import annotations
 
+import tempfile
 
 from ..plugin.errors import InputError
 from ..plugin.params import did_you_mean
@@ -43,17 +44,27 @@ def cmd_plugins(args) -> int:
 
 
 def _check(infos, examples, reg, failures) -> int:
-    from ..testing import check_installed  # deferred: hypothesis is only needed here
+    # deferred: hypothesis is only needed here
+    from hypothesis import configuration
+
+    from ..testing import check_installed
     failed = 0
-    for info in infos:
-        outcome = check_installed(info, examples, reg)
-        if outcome is None:
-            continue
-        if isinstance(outcome, str):
-            print(f"SKIP  {info.kind} {info.name}: {outcome}")
-            continue
-        print(outcome)
-        failed += len(outcome.failures())
+    # hypothesis keeps what it learns (the constants of the code it reads) in .hypothesis/
+    # under the working directory: a check of installed plugins writes nothing there
+    with tempfile.TemporaryDirectory(prefix="fusionstereo-check-") as home:
+        configuration.set_hypothesis_home_dir(home)
+        try:
+            for info in infos:
+                outcome = check_installed(info, examples, reg)
+                if outcome is None:
+                    continue
+                if isinstance(outcome, str):
+                    print(f"SKIP  {info.kind} {info.name}: {outcome}")
+                    continue
+                print(outcome)
+                failed += len(outcome.failures())
+        finally:
+            configuration.set_hypothesis_home_dir(None)
     for f in failures:
         print(f"FAIL  plugin {f.entry_point} from {f.distribution} {f.version} failed to load: "
               f"{f.cause}")
