@@ -42,12 +42,17 @@ def realtime_target(figures, mean) -> None:
           f"SGBM's): {'MET' if met else 'MISSED'}")
 
 
-def compare_cells(df, methods) -> dict:
-    """Each extra method against the default, cell by cell; with single-cost pipelines among
-    them (``single-*.toml``), each other method against the best of them in each cell and
-    against SGBM (the bound: at most 0.5 point worse than the best single cost, below SGBM).
-    Returns the default's two bound figures (cells over each, target 0), none without singles."""
-    table = df.pivot_table(index=["pair", "condition"], columns="method", values="bad1")
+def cells(df) -> pd.DataFrame:
+    """bad1 per cell (pair, condition) and method: the one table every figure reads."""
+    return df.pivot_table(index=["pair", "condition"], columns="method", values="bad1")
+
+
+def compare_cells(table, methods) -> dict:
+    """Each extra method against the default, cell by cell (``table``: ``cells``); with
+    single-cost pipelines among them (``single-*.toml``), each other method against the best
+    of them in each cell and against SGBM (the bound: at most 0.5 point worse than the best
+    single cost, below SGBM). Returns the default's two bound figures (cells over each,
+    target 0), none without singles."""
     for m in methods:
         diff = table[m] - table["fusion"]
         print(f"  {Path(m).stem}: mean {table[m].mean():.3f} against fusion {table['fusion'].mean():.3f}; "
@@ -73,10 +78,9 @@ def compare_cells(df, methods) -> dict:
             figure(not_below, "cells", cells=len(table), target=0)}
 
 
-def mean_figures(df, mean, methods) -> dict:
-    """Mean bad1 per method; for each extra method, the cells where it beats or loses to the
-    default by more than 0.05."""
-    table = df.pivot_table(index=["pair", "condition"], columns="method", values="bad1")
+def mean_figures(table, mean, methods) -> dict:
+    """Mean bad1 per method; for each extra method, the cells (``table``: ``cells``) where it
+    beats or loses to the default by more than 0.05."""
     figures = {}
     for m, v in mean.items():
         extra = {}
@@ -115,9 +119,10 @@ def held_out(reg, out: Path, extra=(), conditions="paper-six", scenes=12) -> int
     print(f"held-out synthetic scenes, mean bad1 over {len(df) // len(methods)} cells:")
     for m in methods:
         print(f"  {Path(m).stem:24s} {mean[m]:6.2f}")
-    bound = compare_cells(df, extra)
+    table = cells(df)
+    bound = compare_cells(table, extra)
     suffix = "" if conditions == "paper-six" else f"-{conditions}"
-    figures = {**mean_figures(df, mean, extra), **bound}
+    figures = {**mean_figures(table, mean, extra), **bound}
     if conditions == "paper-six":          # the preset's target is set on these conditions
         realtime_target(figures, mean)
     write(f"robustness-held-out{suffix}", figures, merge=True,
@@ -149,14 +154,15 @@ def main() -> int:
                                Path(args.out) / f"{label}{suffix}", reg)
         frames.append(df)
     df = pd.concat(frames)
-    table = df.pivot_table(index=["pair", "condition"], columns="method", values="bad1")[base]
+    every = cells(df)
+    table = every[base]
     print(table.round(1).to_string())
     mean = table.mean()
     wins = int((table["fusion"] < table["opencv-sgbm"]).sum())
     print("\nmean bad1 over", len(table), "cells:", ", ".join(f"{m} {mean[m]:.2f}" for m in base))
     print(f"fusion below opencv-sgbm in {wins} of {len(table)} cells")
-    bound = compare_cells(df, extra)
-    figures = {**mean_figures(df, df.groupby("method")["bad1"].mean()[base + extra], extra),
+    bound = compare_cells(every, extra)
+    figures = {**mean_figures(every, df.groupby("method")["bad1"].mean()[base + extra], extra),
                **bound}
     if args.conditions == "paper-six":     # the targets are set on the paper's conditions
         print(f"target mean <= 15: {'met' if mean['fusion'] <= 15 else 'not met'}")
