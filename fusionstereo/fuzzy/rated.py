@@ -6,10 +6,11 @@ and any number of per-region inputs (confidences: one value per region, the same
 disparity), joined by the product, is exact in this form: with the confidences of a region
 fixed, each rule's strength is the score term's degree times a constant of the region, so the
 numerator and denominator of the weighted average are sums over the score inputs of a
-piecewise-linear function of that score, whose values at the terms' corners (the knots) are
-found once per region and written as alpha + beta x + sum_k gamma_k |x - knot_k|. Each voxel
-then costs, per score, a clip and a multiply-add per knot, in one pass over all the scores
-without branches or gathers: near a weighted sum's speed.
+piecewise-linear function of that score, written as alpha + beta x + sum_k gamma_k |x - knot_k|
+over the terms' corners (the knots). The rules are grouped by what they read of the
+confidences: a region's coefficients are its readings' strengths times tables found once per
+reading. Each voxel then costs, per score, a clip and a multiply-add per knot, in one pass
+over all the scores without branches or gathers: a weighted sum's speed or better.
 """
 from __future__ import annotations
 
