@@ -101,11 +101,11 @@ def test_in_strips_the_volumes_of_one_strip_serve_the_next_and_the_next_match(
     after = buffers.counts()
     # 150 rows in strips of 25 (six) or of 40 (four, the last one overlapping the third):
     # every strip is as tall as the others and is scored with margins as tall, so the
-    # first strip's census, zncc and fused volumes serve all the others; SGM makes its
-    # 8-bit costs and its sums
+    # first strip's census, zncc, gradient-sad and fused volumes serve all the others; SGM
+    # makes its 8-bit costs and its sums
     n = -(-150 // rows)
-    assert after["allocated"] - before["allocated"] == 1 + 3 + 1
-    assert after["reused"] - before["reused"] == 3 * (n - 1)
+    assert after["allocated"] - before["allocated"] == 1 + 4 + 1
+    assert after["reused"] - before["reused"] == 4 * (n - 1)
     # the next match of that size finds every volume it needs, the sums among them
     again = Pipeline(cfg, cache=StageCache(enabled=False), rows=rows).run(pair)
     assert buffers.counts()["allocated"] == after["allocated"]
