@@ -17,6 +17,7 @@ from ..selector.sgm import right_winners
 WINDOW = ("texture", "saturation")
 CURVE = ("margin", "peak-ratio", "lr")
 VIEWS = ("noise", "blur", "blocking")
+PAIR_CURVE = ("distinct",)      # one value per pair and cost, from the cost's own volume
 TEXTURE_SCALE = 0.02
 NOISE_SCALE = 4.0 / 255
 BLOCKING_SCALE = 0.5
@@ -60,12 +61,17 @@ def names() -> list[str]:
                       1 - exp(-|bR - bL| / 0.5), b a view's blockiness (``blockiness``): 0
                       alike, 0.8 for JPEG at quality 15 to 30 of one view; noise and blur
                       read at most 0.26 on the tuning scenes.
+    ``distinct:COST`` how distinct COST's winners are on this pair: the share of pixels where
+                      the winners of COST's scores summed over a 9 x 9 box, left view against
+                      right view, agree within one disparity (``distinct.distinctness``), over the
+                      largest share among the pipeline's costs: 1 for the most distinct cost,
+                      less for the others; one value per pair and cost.
     """
-    return [*WINDOW, *VIEWS, *(f"{k}:COST" for k in CURVE)]
+    return [*WINDOW, *VIEWS, *(f"{k}:COST" for k in (*CURVE, *PAIR_CURVE))]
 
 
 def is_confidence(name: str) -> bool:
-    return name in WINDOW or name in VIEWS or name.split(":", 1)[0] in CURVE
+    return name in WINDOW or name in VIEWS or name.split(":", 1)[0] in (*CURVE, *PAIR_CURVE)
 
 
 def noise_level(image: np.ndarray) -> float:

@@ -9,7 +9,7 @@ import numpy as np
 from fusionstereo import Fuser, Param, ParameterError, Scores, fuzzy, grey
 from fusionstereo.fuzzy import rated, volume
 
-from . import confidence, following
+from . import confidence, distinct, following
 from .mix import NORMALIZE, Mix, minmax
 
 # the default pipeline's rule base, and so this fuser's own default
@@ -86,6 +86,7 @@ class FuzzyFuser(Fuser):
                     f"{where}: rule base {system.name!r} takes {len(system.inputs)} inputs "
                     f"({', '.join(v.name for v in system.inputs)}); inputs names {len(names)}")
         views = []          # the grey views, converted once for all the pair's confidences
+        self._shares = None     # the costs' distinctness, measured once a call
         planes = [self._input(name, scores, context, where, views) for name in names]
         per_region = tuple(p.shape[0] == 1 for p in planes)
         # the system's own exact paths first (the same numbers as before for two costs)
@@ -112,22 +113,37 @@ class FuzzyFuser(Fuser):
             _FOLLOWING[key] = (system, out)
         return _FOLLOWING[key][1]
 
-    def _pair_confidence(self, name, context, views) -> float:
-        """A view confidence of the whole pair; the strips of one pair (one ``context.pair``)
-        measure it once, not once a strip."""
-        if context.pair is not None:
+    def _pair_confidence(self, name, context, views, measure=None) -> float:
+        """A confidence of the whole pair (a view one, or ``measure()``); the strips of one
+        pair (one ``context.pair``) measure it once, not once a strip: a cost's on the
+        first strip's scores."""
+        if context is not None and context.pair is not None:
             held, values = getattr(self, "_strips_pair", (None, None))
             if held is not context.pair:
                 held, values = context.pair, {}
                 self._strips_pair = (held, values)
             if name in values:
                 return values[name]
-        if not views:     # the pair's: in strips too, the whole views
-            views += [grey(v) for v in context.whole()]
-        value = confidence.view_confidence(name, *views)
-        if context.pair is not None:
+        if measure is not None:
+            value = measure()
+        else:
+            if not views:     # the pair's: in strips too, the whole views
+                views += [grey(v) for v in context.whole()]
+            value = confidence.view_confidence(name, *views)
+        if context is not None and context.pair is not None:
             values[name] = value
         return value
+
+    def _distinct(self, name, scores, context) -> float:
+        """distinct:COST: COST's distinctness over the largest of the pipeline's costs'
+        (each cost's measured once per pair, shared by all its distinct inputs)."""
+        cost = name.split(":", 1)[1]
+        if self._shares is None:
+            self._shares = distinct.relative({c: self._pair_confidence(
+                f"distinctness:{c}", context, None,
+                lambda c=c: distinct.distinctness(scores[c].values, scores[c].disparities))
+                for c in scores})
+        return self._shares[cost]
 
     def _input(self, name, scores, context, where, views):
         if name in scores:
@@ -149,4 +165,6 @@ class FuzzyFuser(Fuser):
         if cost not in scores:
             raise ParameterError(f"{where}: {name}: no cost named {cost!r}; costs: {', '.join(scores)}")
         sc = scores[cost]
+        if kind in confidence.PAIR_CURVE:
+            return np.full((1,) + sc.values.shape[1:], self._distinct(name, scores, context), np.float32)
         return confidence.curve_confidence(kind, sc.values, sc.disparities)[None]
