@@ -14,17 +14,19 @@ them apart). This recipe learns the weights from ground truth on the tuning data
 Motorcycle and the four shared Middlebury scenes (never the held-out seeds), after the whole
 pipeline (SGM and the refiners): per corner, every point of a mixture design over census,
 zncc and gradient-sad (``mixture``: each cost alone, rated and as it is, census's halves
-with each other cost, the centroid, and two points half rated, half as it is) runs the default pipeline on the corner's cells. The
+with each other cost, the centroid, and two points half rated, half as it is; each point of
+two costs or more also with a lean of 0.5 and 1 on the pair's most distinct cost, its rules
+split by ``distinct:COST``) runs the default pipeline on the corner's cells. The
 bound of item 5 is the objective: per cell a point's regret is its bad1 over the best
 single-cost pipeline of the cell (a cost as it is: the points of one cost, not rated); among
 the points within 0.5 point in every cell the one of lowest mean bad1, else the one of lowest
 worst regret (rule weights: the point over its largest weight). The corners' cells, on each
-of the five scenes: paper-six's 11-20 (clean); noise-8 (noisy); blur-2 and motion-9
-(blurred: blur reads 0.55 to 0.71 on them, at most 0.14 on every other tuning cell);
-jpeg-15 and blur-jpeg (blocking High).
+of the five scenes: paper-six's 11-20 (clean); noise-8 (noisy, and on 12 synthetic tuning
+scenes, seeds 1 to 12); blur-2 and motion-9 (blurred: blur reads 0.55 to 0.71 on them, at
+most 0.14 on every other tuning cell); jpeg-15 and blur-jpeg (blocking High).
 NMI is left out: alone at the default's 3 x 3 windows it is 66 to 76 % bad1 on the degraded
 Motorcycle cells (the best single cost 17 to 42 %), and its histograms are the slowest cost.
-About 5 minutes on two cores (loaded by other work), under 1 GB.
+About 10 minutes on two cores (loaded by other work), 0.75 GB.
 """
 from __future__ import annotations
 
@@ -53,6 +55,13 @@ CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
            "blocking": "blocking is High"}
 GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motion-9"],
           "blocking": ["jpeg-15", "blur-jpeg"]}
+# synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
+# seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
+# best single cost changes from scene to scene between census and gradient-sad
+SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
+             "n_objects": 5}
+SYNTHETIC_GROUPS = {"noisy": ["noise-8"]}
+LEANS = (0.5, 1.0)        # the shares of a cost's weight that its distinct:COST Low takes
 BOUND = 0.5               # points bad1 a corner's vector may lose to a cell's best single cost
 COST_WEIGHT = 0.5      # the template's trust: a cost nobody learned weighs half the best
 TERMS = ("Poor", "Weak", "Strong", "Excellent")
@@ -61,16 +70,21 @@ LINEAR = {"Poor": "Poor", "Weak": "Weak-linear", "Strong": "Strong-linear", "Exc
 
 
 def mixture():
-    """The mixture design, (weights, share taken as it is) per point. Rated: each cost alone,
-    census's halves with zncc and with gradient-sad (the edges of the simplex that census,
-    the best single cost under degradation, spans) and the centroid; as it is: each cost
-    alone (the single-cost pipelines each cell's bound is taken from); half rated, half as it
-    is: census alone, and census's half with gradient-sad."""
+    """The mixture design, (weights, share taken as it is, lean) per point. Rated: each cost
+    alone, census's halves with zncc and with gradient-sad (the edges of the simplex that
+    census, the best single cost under degradation, spans) and the centroid; as it is: each
+    cost alone (the single-cost pipelines each cell's bound is taken from); half rated, half
+    as it is: census alone, and census's half with gradient-sad. Each point of two costs or
+    more also leans on the pair's most distinct cost (``lean`` 0.5 and 1: a cost whose
+    distinct:COST is Low loses that share of its weight)."""
     singles = [(1, 0, 0), (0, 1, 0), (0, 0, 1)]
     rated = [*singles, (0.5, 0.5, 0), (0.5, 0, 0.5), (1 / 3, 1 / 3, 1 / 3)]
-    return ([(np.array(p, float), 0.0) for p in rated]
-            + [(np.array(p, float), 1.0) for p in singles]
-            + [(np.array(p, float), 0.5) for p in ((1, 0, 0), (0.5, 0, 0.5))])
+    points = ([(np.array(p, float), 0.0) for p in rated]
+              + [(np.array(p, float), 1.0) for p in singles]
+              + [(np.array(p, float), 0.5) for p in ((1, 0, 0), (0.5, 0, 0.5))])
+    mixed = [(w, share) for w, share in points if np.count_nonzero(w) > 1]
+    return ([(w, share, 0.0) for w, share in points]
+            + [(w, share, lean) for lean in LEANS for w, share in mixed])
 
 
 def choose(bad: list[list[float]], points) -> int:
@@ -87,25 +101,31 @@ def choose(bad: list[list[float]], points) -> int:
 
 def regrets(bad: np.ndarray, points) -> np.ndarray:
     """Per point and cell, bad1 over the best single-cost pipeline's in that cell."""
-    singles = [k for k, (w, share) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
+    singles = [k for k, (w, share, _) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
     return bad - bad[singles].min(axis=0)
 
 
 def rule_text(weights: dict) -> str:
     """The rules: each cost's four terms in each corner, weighed by the corner's weight, rated
-    and as it is in the corner's shares (``weights``: corner -> (weights, share as it is)):
-    the two sets of rules are partitions of unity, so the cost's rating is the mixture."""
+    and as it is in the corner's shares (``weights``: corner -> (weights, share as it is,
+    lean)): the two sets of rules are partitions of unity, so the cost's rating is the
+    mixture. With a lean, each rule is split by the cost's distinct:COST, High at the full
+    weight and Low at (1 - lean) of it."""
     lines = []
     for c in [*COSTS, "COST"]:
         for corner, views in CORNERS.items():
-            w, share = weights[corner]
-            w, share = (COST_WEIGHT, 0.0) if c == "COST" else (w[COSTS.index(c)], share)
+            w, share, lean = weights[corner]
+            w, share, lean = ((COST_WEIGHT, 0.0, 0.0) if c == "COST"
+                              else (w[COSTS.index(c)], share, lean))
+            splits = [("", 1.0)] if lean == 0 else [
+                (f" and distinct:{c} is High", 1.0), (f" and distinct:{c} is Low", 1.0 - lean)]
             for part, outputs in ((1 - share, TERMS), (share, [LINEAR[t] for t in TERMS])):
-                if w * part <= 0:
-                    continue
-                for term, out in zip(TERMS, outputs):
-                    lines.append(f'    "if {c} is {term} and {views} then score is {out} '
-                                 f'({w * part:.3g})",')
+                for extra, k in splits:
+                    if w * part * k <= 0:
+                        continue
+                    for term, out in zip(TERMS, outputs):
+                        lines.append(f'    "if {c} is {term} and {views}{extra} then score is {out} '
+                                     f'({w * part * k:.3g})",')
     return "rules = [\n" + "\n".join(lines) + "\n]\n"
 
 
@@ -131,16 +151,18 @@ def search(shared: Path, base: Path, folder: Path, log) -> dict:
     reg = get_registry()
     points = mixture()
     files = []
-    for k, (w, share) in enumerate(points):   # each point as a rule base whose corners agree
+    for k, (w, share, lean) in enumerate(points):   # each point as a rule base whose corners agree
         f = folder / f"point-{k}.toml"
-        write({c: (w / w.max(), share) for c in CORNERS}, f, base)
+        write({c: (w / w.max(), share, lean) for c in CORNERS}, f, base)
         files.append(str(f))
     bad = {c: [[] for _ in points] for c in GROUPS}
-    for name, params in (("motorcycle", {}), ("middlebury", {"path": str(shared)})):
+    for name, params, groups in (("motorcycle", {}, GROUPS),
+                                 ("middlebury", {"path": str(shared)}, GROUPS),
+                                 ("synthetic", SYNTHETIC, SYNTHETIC_GROUPS)):
         ds = reg.create("dataset", name, params)
         for pid in ds.pairs():
             base_pair = ds.load(pid)
-            for corner, conds in GROUPS.items():
+            for corner, conds in groups.items():
                 for cond in conds:
                     pair = apply_named(base_pair, cond, reg, dataset=ds, pair_id=pid)
                     cache = StageCache()        # the costs once per cell, for every point
@@ -207,12 +229,12 @@ def main() -> int:
     weights = {}
     for corner, bad in means.items():
         k = choose(bad, points)
-        weights[corner] = (points[k][0] / points[k][0].max(), points[k][1])
+        weights[corner] = (points[k][0] / points[k][0].max(), points[k][1], points[k][2])
         b = np.asarray(bad)
         regret = regrets(b, points).max(axis=1)
         print(f"{corner}: " + ", ".join(
-            f"({', '.join(f'{x:.2f}' for x in p)}; {share:g} as it is) mean "
-            f"{b[j].mean():.2f} worst {regret[j]:+.2f}" for j, (p, share) in enumerate(points))
+            f"({', '.join(f'{x:.2f}' for x in p)}; {share:g} as it is; lean {lean:g}) mean "
+            f"{b[j].mean():.2f} worst {regret[j]:+.2f}" for j, (p, share, lean) in enumerate(points))
             + f"; chosen {k}", flush=True)
     write(weights, Path(args.out), default)
     print(f"wrote {args.out}")

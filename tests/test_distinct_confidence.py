@@ -162,3 +162,43 @@ terms = [{ name = "Low", mf = "constant", params = [0.0] },
     census = scores["census"].values
     seen = np.isfinite(census) & np.isfinite(out)
     assert np.allclose(out[seen], census[seen], atol=1e-5)   # junk's rules never fire
+
+
+def test_distinct_is_measured_only_where_a_rule_reading_it_can_fire(registry):
+    """fusion-learned reads distinct:COST in its noisy and blocking corners only: on a pair
+    that reads clean no rule reading it can fire, so it is not measured, and the fused
+    volume equals the exact rule base's at any value of it; under noise it is needed."""
+    from fusionstereo import fuzzy
+    system = fuzzy.load("fusion-learned")
+    names = [v.name for v in system.inputs]
+    late = [i for i, n in enumerate(names) if n.startswith("distinct:")]
+    assert late
+    one = {n: np.full((1, 2, 3), 0.0, np.float32) for n in ("noise", "blur", "blocking")}
+    clean = {names.index(n): p for n, p in one.items()}
+    assert not any(distinct.needed(system, i, clean) for i in late)
+    noisy = {**clean, names.index("noise"): np.full((1, 2, 3), 0.9, np.float32)}
+    assert distinct.needed(system, names.index("distinct:census"), noisy)
+    assert distinct.needed(system, names.index("distinct:gradient-sad"), noisy)
+    left, right = _views(6)
+    scores = {c: _score(registry, c, left, right) for c in ("census", "zncc", "gradient-sad")}
+    out = registry.create("fuser", "fuzzy", {}).fuse(scores, FuseContext(left, right, SUPPORT))["score"]
+    cut = (slice(None), slice(20, 23), slice(30, 34))
+    conf = {n: confidence.view_confidence(n, left, right) for n in ("noise", "blur", "blocking")}
+    assert conf["noise"] < 0.15 and conf["blocking"] < 0.35 and conf["blur"] < 0.2
+    shape = scores["census"].values[cut].shape
+    args = [scores[n].values[cut] if n in scores else np.full(shape, conf.get(n, 0.37))
+            for n in names if n != "COST"]
+    exact = system_without_template(system).evaluate_exact(*[a.ravel() for a in args])
+    assert np.allclose(out[cut].ravel(), exact, atol=1e-5)
+
+
+def system_without_template(system):
+    from fusionstereo_plugins.fuser import following
+    return following.following(system, ["census", "zncc", "gradient-sad"], "test")[0]
+
+
+def test_a_segment_volume_singles_no_cost_out():
+    """Segment support has no right view's winners: every cost reads 1."""
+    v = np.random.default_rng(1).random((5, 40)).astype(np.float32)
+    assert distinct.distinctness(v) == 1.0
+    assert distinct.relative({"census": 1.0, "zncc": 1.0}) == {"census": 1.0, "zncc": 1.0}

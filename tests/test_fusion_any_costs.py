@@ -29,7 +29,7 @@ def test_rated_path_is_the_exact_path(costs):
     system, _ = following.following(fuzzy.load("fusion-learned"), costs, "test")
     system = _random_weights(system, rng)
     D, N = 9, 400
-    planes = [rng.random((1 if v.name in confidence.VIEWS else D, N)).astype(np.float32)
+    planes = [rng.random((1 if confidence.is_confidence(v.name) else D, N)).astype(np.float32)
               for v in system.inputs]
     per_region = tuple(p.shape[0] == 1 for p in planes)
     first = per_region.index(False)
@@ -54,7 +54,7 @@ def test_rated_path_per_region_confidences(defuzz):
     census = system.inputs[[v.name for v in system.inputs].index("census")]
     census.terms[2].params = [0.2, 0.6, 0.9]            # Strong no longer meets its neighbours
     D, N = 7, 300
-    planes = [rng.random((1 if v.name in confidence.VIEWS else D, N)).astype(np.float32)
+    planes = [rng.random((1 if confidence.is_confidence(v.name) else D, N)).astype(np.float32)
               for v in system.inputs]
     noise = [v.name for v in system.inputs].index("noise")
     planes[noise][0, 11] = np.nan
@@ -72,7 +72,7 @@ def test_following_cuts_and_copies():
     base = fuzzy.load("fusion-learned")
     two, unrated = following.following(base, ["census", "sad"], "test")
     names = [v.name for v in two.inputs]
-    assert unrated == ["sad"] and names == ["census", "noise", "blur", "blocking", "sad"]
+    assert unrated == ["sad"] and names == ["census", "noise", "blur", "blocking", "distinct:census", "sad"]
     # census keeps its rules, sad gets the template's, the other costs' are gone
     def count(system, name):
         i = [v.name for v in system.inputs].index(name)

@@ -20,10 +20,10 @@ def _census(tmp_path, share):
     """census's fused score over [0, 1] in the clean corner, census alone at ``share`` as
     it is, and fusion-rated's rating of it."""
     path = tmp_path / f"share-{share}.toml"
-    recipe.write({c: (np.array([1.0, 0.0, 0.0]), share) for c in recipe.CORNERS}, path, BASE)
+    recipe.write({c: (np.array([1.0, 0.0, 0.0]), share, 0.0) for c in recipe.CORNERS}, path, BASE)
     system, _ = following.following(fuzzy.read(path), ["census"], "test")
     x = np.linspace(0, 1, 201)
-    args = [x if v.name == "census" else np.full_like(x, CORNER[v.name]) for v in system.inputs]
+    args = [x if v.name == "census" else np.full_like(x, CORNER.get(v.name, 1.0)) for v in system.inputs]
     rated = fuzzy.load("fusion-rated").evaluate_exact(x, x)
     return x, system.evaluate_exact(*args), rated
 
@@ -41,7 +41,7 @@ def test_the_choice_keeps_the_bound_before_the_mean():
     """Per cell the regret is bad1 over the best single cost as it is; a point within 0.5
     everywhere beats one of lower mean that loses 1 point in a cell."""
     points = recipe.mixture()
-    singles = [k for k, (w, share) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
+    singles = [k for k, (w, share, _) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
     bad = np.full((len(points), 3), 50.0)
     bad[singles[0]] = [10.0, 10.0, 10.0]           # census as it is: the best single cost
     bad[0] = [8.0, 8.0, 11.0]                      # census rated: lower mean, +1 in a cell
@@ -49,3 +49,20 @@ def test_the_choice_keeps_the_bound_before_the_mean():
     assert recipe.choose(bad, points) == 5
     bad[5, 2] = 12.0                                # nothing else within: census as it is
     assert recipe.choose(bad, points) == singles[0]
+
+
+def test_a_lean_moves_the_weight_to_the_most_distinct_cost(tmp_path):
+    """census and gradient-sad at equal weights, rated, in the noisy corner: without a lean
+    the fused score is the mean of their ratings whatever their distinct:COST; with a lean
+    of 1 a cost whose distinct:COST is Low (0.8) drops out, and one of 0.5 halves it."""
+    x = np.linspace(0, 1, 101)
+    rating = fuzzy.load("fusion-rated").evaluate_exact(x, x)
+    at = {"noise": 0.9, "blur": 0.0, "blocking": 0.0, "distinct:census": 0.8,
+          "distinct:gradient-sad": 1.0, "distinct:zncc": 0.0}
+    for lean, want in ((0.0, 0.5 * rating), (1.0, 0.0 * rating), (0.5, rating / 3)):
+        path = tmp_path / f"lean-{lean}.toml"
+        recipe.write({c: (np.array([1.0, 0.0, 1.0]), 0.0, lean) for c in recipe.CORNERS}, path, BASE)
+        system, _ = following.following(fuzzy.read(path), ["census", "gradient-sad"], "test")
+        args = [x if v.name == "census" else np.zeros_like(x) if v.name == "gradient-sad"
+                else np.full_like(x, at[v.name]) for v in system.inputs]
+        np.testing.assert_allclose(system.evaluate_exact(*args), want, atol=1e-9)

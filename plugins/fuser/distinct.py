@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fusionstereo import ParameterError
+from fusionstereo.fuzzy.membership import evaluate_mf
 from fusionstereo.matching.jit import njit, prange
 
 RADIUS = 4        # the box: (2 RADIUS + 1)^2 pixels
@@ -90,12 +90,12 @@ def distinctness(volume: np.ndarray, disparities=None) -> float:
     """The share of a cost's pixels (on ``sampled_rows``) whose winner, after a box of
     ``RADIUS`` over each disparity's scores, agrees within one disparity with the right
     view's winner read from the same boxed scores; pixels whose boxed scores are all NaN
-    left out (0 when none is left). A function of the scores alone: a change of the views
+    left out (0 when none is left; 1 for a segment volume, which has no right view's
+    winners, so that no cost is singled out). A function of the scores alone: a change of the views
     that leaves a cost's scores as they are leaves it as it is."""
     v = np.ascontiguousarray(volume, np.float32)
-    if v.ndim != 3:
-        raise ParameterError("fuser 'fuzzy': distinct:COST needs pixel support (the right "
-                             "view's winners come from a pixel volume)")
+    if v.ndim != 3:     # segment support: no right view's winners; every cost alike
+        return 1.0
     D, H, _ = v.shape
     ds = np.arange(D) if disparities is None else np.asarray(disparities, np.int64)
     if ds.size != D:
@@ -112,3 +112,29 @@ def relative(shares: dict) -> dict:
     [0, 1] (every cost 0 where none agrees anywhere)."""
     top = max(shares.values(), default=0.0)
     return {c: float(np.clip(s / top, 0.0, 1.0)) if top > 0 else 0.0 for c, s in shares.items()}
+
+
+def needed(system, index: int, planes: dict) -> bool:
+    """Whether input ``index`` (a distinct:COST) can change the output: some rule that reads
+    it is not held at 0 by another input already known (``planes``: input index -> its
+    plane) whose degree is 0 everywhere, as the noisy corner's rules on a pair that reads
+    clean. Rules joined by AND only; the others always count. When none can fire, any value
+    of the input gives the same output, so it need not be measured."""
+    for rule in system.rules:
+        if rule.antecedent[index] == 0:
+            continue
+        if rule.connection != "and" and sum(1 for t in rule.antecedent if t) > 1:
+            return True
+        dead = False
+        for j, t in enumerate(rule.antecedent):
+            if t == 0 or j == index or j not in planes or planes[j].shape[0] != 1:
+                continue
+            term = system.inputs[j].terms[abs(t) - 1]
+            mu = evaluate_mf(term.kind, term.params, np.asarray(planes[j], np.float64))
+            mu = 1.0 - mu if t < 0 else mu
+            if not np.any(mu > 0):
+                dead = True
+                break
+        if not dead:
+            return True
+    return False

@@ -87,7 +87,15 @@ class FuzzyFuser(Fuser):
                     f"({', '.join(v.name for v in system.inputs)}); inputs names {len(names)}")
         views = []          # the grey views, converted once for all the pair's confidences
         self._shares = None     # the costs' distinctness, measured once a call
-        planes = [self._input(name, scores, context, where, views) for name in names]
+        # the costs' distinct:COST last, and measured only where a rule reading it can fire
+        late = [i for i, n in enumerate(names) if n.split(":", 1)[0] in confidence.PAIR_CURVE]
+        known = {i: self._input(n, scores, context, where, views)
+                 for i, n in enumerate(names) if i not in late}
+        for i in late:
+            known[i] = (self._input(names[i], scores, context, where, views)
+                        if distinct.needed(system, i, known)
+                        else np.zeros((1,) + next(iter(scores.values())).values.shape[1:], np.float32))
+        planes = [known[i] for i in range(len(names))]
         per_region = tuple(p.shape[0] == 1 for p in planes)
         # the system's own exact paths first (the same numbers as before for two costs)
         if (not all(per_region) and not rated.unsupported(system, per_region)
