@@ -460,12 +460,15 @@ def test_the_shipped_rating_rule_base_is_the_mean_of_two_ratings(registry, pair)
     assert np.allclose(uneven.rate(c[:, ok[0]], z[:, ok[0]]), exact, atol=1e-5, equal_nan=True)
 
 
-def test_the_default_in_strips_reads_the_whole_pair_s_noise_and_blur(registry):
+def test_the_default_in_strips_reads_the_whole_pair_s_noise_and_blur(registry, monkeypatch):
     """fusion-learned weighs the costs by the pair's noise, blur and blocking: in strips they
     are measured on the whole views, not on each strip's, so the strips give the whole map
     (one view blurred to read 0.31 blur and noise, between the corners, where each strip's
-    own measures would give another map)."""
+    own measures would give another map). The costs' distinct:COST, which the noisy corner
+    also reads, is held out here (in strips it is the first strip's: the next test)."""
     import cv2
+    from fusionstereo_plugins.fuser import distinct
+    monkeypatch.setattr(distinct, "needed", lambda *args: False)
     pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
                                                     "seeds": [5]}).load("seed-5")
     pair = dataclasses.replace(pair, right=cv2.GaussianBlur(pair.right, (0, 0), 0.7))
@@ -474,6 +477,26 @@ def test_the_default_in_strips_reads_the_whole_pair_s_noise_and_blur(registry):
     tiled = Pipeline(cfg, cache=StageCache(enabled=False), rows=17).run(pair)
     assert tiled.extras["strip_rows"] == 17
     assert np.array_equal(whole.values, tiled.values, equal_nan=True)
+
+
+def test_strips_measure_each_cost_s_distinctness_once_on_the_first_strip(registry, monkeypatch):
+    """distinct:COST needs a cost's scores, which strips hold one strip at a time: it is
+    measured once a pair, on the first strip's scores, for each cost."""
+    import cv2
+    from fusionstereo_plugins.fuser import distinct
+    measured = []
+    real = distinct.distinctness
+    monkeypatch.setattr(distinct, "distinctness",
+                        lambda v, ds=None: measured.append(v.shape) or real(v, ds))
+    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
+                                                    "seeds": [5]}).load("seed-5")
+    pair = dataclasses.replace(pair, right=cv2.GaussianBlur(pair.right, (0, 0), 0.7))
+    cfg = registry.get("matcher", "fusion").default_pipeline()
+    assert Pipeline(cfg, cache=StageCache(enabled=False), rows=17).run(pair).extras["strip_rows"] == 17
+    assert len(measured) == 3 and all(s[1] == 17 for s in measured), measured
+    measured.clear()
+    Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
+    assert len(measured) == 3 and all(s[1] == 90 for s in measured), measured
 
 
 def test_strips_measure_the_pair_s_view_confidences_once(registry, monkeypatch):
