@@ -1,8 +1,9 @@
 """How distinct a cost's winners are on a pair: the fuzzy fuser's ``distinct:COST``.
 
-The raw scores of a 3 x 3 window hardly show which cost SGM will make the most of (under
-sensor noise ZNCC's own winners agree left against right at a third of the pixels on every
-tuning scene, census's and gradient-SAD's at 0.4 to 0.87); the same check after a box of
+A cost's own winners (its scores over the default's 3 x 3 support) hardly show which cost
+SGM will make the most of (under sensor noise ZNCC's agree left against right at 0.22 to
+0.36 of the pixels on every tuning scene, census's and gradient-SAD's at 0.38 to 0.87,
+while SGM makes zncc as good as the others on some); the same check after a box of
 9 x 9 over each disparity's scores, a stand-in for SGM's smoothing, ranks census against
 gradient-SAD as their single-cost pipelines do on the noisy tuning scenes. One number per
 pair and cost, measured on every ``STRIDE``-th row (rows are independent in it).
