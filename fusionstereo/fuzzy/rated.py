@@ -220,7 +220,7 @@ def _voxel(planes, d, k, lo, hi, by_knot, cn, cd, base, col, const_den, average,
     return vn / vd if vd > floor else no_fire + vn * zero
 
 
-def _one_value(plane: np.ndarray):
+def one_value(plane: np.ndarray):
     """The value of a plane that holds one (a pair's confidence), else None."""
     if plane.size and not any(plane.strides):
         return float(plane.flat[0])
@@ -234,7 +234,7 @@ def confidence_rows(planes: list[np.ndarray], n: int) -> np.ndarray:
     minimum and maximum; else a row per region (of n)."""
     if not planes:
         return np.zeros((1, 0))
-    ones = [_one_value(p) for p in planes]
+    ones = [one_value(p) for p in planes]
     if all(v is not None for v in ones):
         return np.asarray([ones], np.float64)
     return np.stack([np.asarray(p, np.float64).reshape(n) for p in planes], axis=1)
