@@ -89,11 +89,13 @@ def detail_ratios(image: np.ndarray) -> np.ndarray:
     the spectrum more towards low frequencies, where the wider Gaussian loses less)."""
     g = grey(image)
     m = DETAIL_MARGIN if min(g.shape) > 4 * DETAIL_MARGIN else 0
+    inner = (slice(m, g.shape[0] - m), slice(m, g.shape[1] - m))
+    n = max((g.shape[0] - 2 * m) * (g.shape[1] - 2 * m), 1)
     energy = []
     for s in DETAIL_SCALES:
         b = cv2.GaussianBlur(g, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-        inner = (slice(m, g.shape[0] - m), slice(m, g.shape[1] - m))
-        energy.append([float(np.square(cv2.filter2D(b, cv2.CV_32F, k)[inner], dtype=np.float64).mean())
+        # cv2.norm squares and sums in float64 in one pass, as np.square(..., float64).mean() did
+        energy.append([cv2.norm(cv2.filter2D(b, cv2.CV_32F, k)[inner], cv2.NORM_L2SQR) / n
                        for k in DIRECTIONS])
     fine, mid = np.asarray(energy)
     return np.where(mid > 0, fine / np.maximum(mid, 1e-30), 1.0)
