@@ -11,9 +11,16 @@ from fusionstereo.fuzzy import FuzzySystem, Rule, Term, Variable, rated
 D, N = 5, 240
 
 
-# the corners terms are drawn on: a few inside the range (so that the kernel's widths, and
-# so its compiled forms, stay few) and some outside it
+# The kernel is compiled once per number of scores, knot width and sum dtype: the generated
+# rule bases keep to two of those forms, so that the test compiles two kernels. Each reads
+# three scores (a score no rule reads is still an input). The shipped form: every score rated
+# by four triangles that sum to 1 (two inner corners), each reading of the confidences rating
+# a score by all four at one weight, so each denominator is constant (float32 sums, two
+# knots). The free form: any terms drawn on the corners below, the first score's first a
+# trapezium with four inner corners (float64 sums, four knots).
 CORNERS = (-0.3, -0.05, 0.1, 0.35, 0.6, 0.85, 1.05, 1.3)
+INNER = tuple(c for c in CORNERS if 0.0 < c < 1.0)
+N_SCORES = 3
 
 
 def _term(draw, name):
@@ -24,15 +31,38 @@ def _term(draw, name):
     return Term(name, kind, at)
 
 
+def _partition(draw):
+    """Four triangles over [0, 1] that sum to 1 everywhere in it, at inner corners a < b."""
+    a = draw(st.sampled_from([0.0625, 0.1, 0.35]))
+    b = draw(st.sampled_from([0.6, 0.85, 0.9375]))
+    return [Term("Poor", "trimf", [-a, 0.0, a]), Term("Weak", "trimf", [0.0, a, b]),
+            Term("Strong", "trimf", [a, b, 1.0]), Term("Excellent", "trimf", [b, 1.0, 2.0 - b])]
+
+
+def _reading(draw, n_conf):
+    """Each confidence's term in a rule (0 none, negative NOT) and its hedge."""
+    picks, hedges = [], []
+    for _ in range(n_conf):
+        pick = draw(st.sampled_from([0, 1, 2, -1, -2]))
+        picks.append(pick)
+        hedges.append(draw(st.sampled_from([1.0, 2.0, 0.5])) if pick else 1.0)
+    return picks, hedges
+
+
 @st.composite
 def rule_bases(draw):
-    """(system, per_region, which confidences are the pair's): one or three scores of 1 to 3
-    terms, 0 to 3 confidences of 2 terms, each the pair's or per region, and 2 to 14 rules."""
-    n_scores = draw(st.sampled_from([1, 3]))
+    """(system, per_region, which confidences are the pair's): three scores, shipped or free
+    terms, 0 to 3 confidences of 2 terms, each the pair's or per region, and 2 to 14 rules
+    (shipped: groups of four, one per term of a score; some on the confidences alone)."""
+    shipped = draw(st.booleans())
     n_conf = draw(st.integers(0, 3))
-    scores = [Variable(f"cost{i}", (0.0, 1.0), [_term(draw, f"t{k}")
-                                                for k in range(draw(st.integers(1, 3)))])
-              for i in range(n_scores)]
+    if shipped:
+        terms = [_partition(draw) for _ in range(N_SCORES)]
+    else:
+        terms = [[_term(draw, f"t{k}") for k in range(draw(st.integers(1, 3)))]
+                 for _ in range(N_SCORES)]
+        terms[0][0] = Term("t0", "trapmf", list(INNER))
+    scores = [Variable(f"cost{i}", (0.0, 1.0), t) for i, t in enumerate(terms)]
     confs = [Variable(f"conf{i}", (0.0, 1.0), [Term("Low", "linzmf", [0.2, 0.6]),
                                               Term("High", "trapmf", [0.1, 0.5, 0.8, 1.1])])
              for i in range(n_conf)]
@@ -41,24 +71,32 @@ def rule_bases(draw):
                                              for k, v in enumerate(values)])
     inputs = scores + confs
     rules = []
-    for _ in range(draw(st.integers(2, 14))):
-        ante = [0] * len(inputs)
-        hedges = [1.0] * (len(inputs) + 1)
-        i = draw(st.integers(-1, n_scores - 1))          # -1: a rule on confidences alone
-        if i >= 0:
-            ante[i] = draw(st.integers(1, len(scores[i].terms)))
-        for c in range(n_conf):
-            pick = draw(st.sampled_from([0, 1, 2, -1, -2]))
-            ante[n_scores + c] = pick
-            if pick:
-                hedges[n_scores + c] = draw(st.sampled_from([1.0, 2.0, 0.5]))
+
+    def rule(score, term, weight, picks, hedges):
+        ante = [0] * N_SCORES + picks
+        if score >= 0:
+            ante[score] = term
         if not any(ante):
             ante[0] = 1
-        rules.append(Rule(ante, [draw(st.integers(1, len(values)))],
-                          weight=draw(st.floats(0.05, 1.0)), hedges=hedges))
+        rules.append(Rule(ante, [draw(st.integers(1, len(values)))], weight=weight,
+                          hedges=[1.0] * N_SCORES + hedges + [1.0]))
+
+    n_rules = draw(st.integers(2, 14))
+    while len(rules) < n_rules:
+        i = draw(st.integers(-1, N_SCORES - 1))          # -1: a rule on confidences alone
+        weight = draw(st.floats(0.05, 1.0))
+        picks, hedges = _reading(draw, n_conf)
+        if i < 0 and not any(picks) and shipped:
+            i = 0       # a rule reading no input reads cost0: all of its terms, as below
+        if shipped and i >= 0:
+            for t in range(1, len(scores[i].terms) + 1):
+                rule(i, t, weight, picks, hedges)
+        else:
+            rule(i, draw(st.integers(1, len(scores[i].terms))) if i >= 0 else 0, weight,
+                 picks, hedges)
     system = FuzzySystem("generated", inputs, [output], rules, kind="sugeno", and_method="prod",
                          defuzz=draw(st.sampled_from(["wtaver", "wtsum"])), no_fire="midpoint")
-    per_region = tuple([False] * n_scores + [True] * n_conf)
+    per_region = tuple([False] * N_SCORES + [True] * n_conf)
     pair = draw(st.lists(st.booleans(), min_size=n_conf, max_size=n_conf))
     return system, per_region, pair
 
