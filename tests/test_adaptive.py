@@ -236,3 +236,39 @@ def test_optuna_tries_the_enqueued_settings_first_and_checks_them():
     bad = reg.create("design", "optuna", {"enqueue": [{"w": 2.0, "c": "b"}]}, "design")
     with pytest.raises(Exception, match=r"enqueue\[0\].w = 2.0 is outside"):
         bad.search(fs, {"e": {"goal": "minimize"}})
+
+
+def test_default_tuning_study_tunes_the_shipped_default(registry, shared_scenes, shift_pair):
+    """studies/default-optuna-tuning.toml takes the default pipeline as it is, and its
+    trial 1 sets every factor to the value the shipped default runs with: the same map."""
+    from fusionstereo import fuzzy
+    from fusionstereo.fuzzy.adjust import LETTERS
+    from fusionstereo.matching.api import default_pipeline, make_matcher
+    from fusionstereo.matching.pipeline import SUPPORT_PARAMS
+    from fusionstereo.study.schema import read_study
+    study = read_study(Path(__file__).resolve().parents[1] / "studies" / "default-optuna-tuning.toml",
+                       registry)
+    default = default_pipeline(registry)
+    assert study.method["params"] == default
+    (exp,) = study.experiments
+    trial1 = exp.design.enqueue[0]
+    described = registry.get("matcher", "fusion").describe(default, registry)
+    params = default
+    for name, b in exp.bindings.items():
+        stage = b.keys[0]
+        if stage == "support":
+            shipped = default["support"].get(b.keys[1], SUPPORT_PARAMS[b.keys[1]].default)
+        elif b.keys[1] == "mf":      # a number of the default fuser's rule base
+            variable, term, letter = b.keys[2:]
+            system = fuzzy.load(described[stage]["rulebase"], registry=registry)
+            t = next(t for v in system.inputs + system.outputs if v.name == variable
+                     for t in v.terms if t.name == term)
+            shipped = t.params[LETTERS[t.kind].index(letter)]
+        else:
+            shipped = described[stage][b.keys[1]]
+        assert trial1[name] == pytest.approx(shipped, abs=1e-12), name
+        params = b.apply(params, trial1[name])
+    assert params != default          # every factor set explicitly, ...
+    got = make_matcher(overrides=params, registry=registry).match(shift_pair)
+    want = make_matcher(registry=registry).match(shift_pair)
+    np.testing.assert_array_equal(got.values, want.values)     # ... and the default's map
