@@ -49,6 +49,13 @@ def tuned_pipeline(out: Path, experiment: str, reg) -> tuple[dict, dict]:
     return {k: v for k, v in params.items() if v is not None}, settings
 
 
+def write_pipeline(path: Path, pipeline: dict, comment: str) -> None:
+    """``pipeline`` as a --config file that reads back as exactly it: ``replace = true``, so
+    that a stage the study's pipeline has none of stays absent, not the default's."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(f"# {comment}\n" + dumps({"pipeline": {"replace": True, **pipeline}}))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("out", help="the --out folder of a tuning study")
@@ -61,9 +68,7 @@ def main() -> int:
     folder = out / "held-out"
     folder.mkdir(parents=True, exist_ok=True)
     tuned = folder / "tuned.toml"
-    with atomic_path(tuned) as tmp:
-        Path(tmp).write_text(f"# {args.experiment}'s optimum: {json.dumps(settings)}\n"
-                             + dumps({"pipeline": pipeline}))
+    write_pipeline(tuned, pipeline, f"{args.experiment}'s optimum: {json.dumps(settings)}")
     ds = reg.create("dataset", "synthetic", {"seeds": list(range(101, 101 + args.pairs)), **HELD_OUT})
     methods = ["opencv-sgbm", str(tuned), "fusion"]
     df, _, _ = run_compare(ds, ds.pairs(), "paper-six", methods, folder, reg)

@@ -272,3 +272,13 @@ def test_default_tuning_study_tunes_the_shipped_default(registry, shared_scenes,
     got = make_matcher(overrides=params, registry=registry).match(shift_pair)
     want = make_matcher(registry=registry).match(shift_pair)
     np.testing.assert_array_equal(got.values, want.values)     # ... and the default's map
+
+
+def test_optimisation_history_counts_trials_in_whole_numbers(tmp_path, monkeypatch):
+    from fusionstereo.stats import plots
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path, crop=False: figures.append(fig) or path)
+    history = pd.DataFrame({"trial": np.arange(1, 17), "error": np.linspace(18.0, 16.0, 16)})
+    plots.optimisation_history(history, ["error"], ["minimize"], tmp_path / "h.png")
+    ticks = figures[0].axes[0].get_xticks()
+    assert len(ticks) >= 3 and np.array_equal(ticks, np.round(ticks))

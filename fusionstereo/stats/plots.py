@@ -272,6 +272,7 @@ def optimisation_history(history, objectives: list[str], directions: list[str], 
         keep = np.isfinite(best)
         ax.step(t[keep], best[keep], where="post", color="tab:red", label="best so far")
         ax.set_xlabel("trial")
+        ax.xaxis.get_major_locator().set_params(integer=True)      # trials are counted
         ax.set_ylabel(f"{name} ({direction})")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
