@@ -1,6 +1,7 @@
 """Adaptive and sequential experiments: Montgomery's steepest-ascent example, the blocked
 CCD, optuna's samplers replayed, an adaptive study killed and resumed, the time limit, and
 the confirmation of every optimum."""
+import dataclasses
 import json
 from pathlib import Path
 
@@ -236,6 +237,15 @@ def test_optuna_tries_the_enqueued_settings_first_and_checks_them():
     bad = reg.create("design", "optuna", {"enqueue": [{"w": 2.0, "c": "b"}]}, "design")
     with pytest.raises(Exception, match=r"enqueue\[0\].w = 2.0 is outside"):
         bad.search(fs, {"e": {"goal": "minimize"}})
+    # an integer factor (the study marks one that binds an int parameter) takes integers only,
+    # and true is no number
+    r = dataclasses.replace(make_factor("r", {"low": 1, "high": 3}), integer=True)
+    for point, message in [({"r": 1.5}, "expected an integer"), ({"r": True}, "is outside")]:
+        d = reg.create("design", "optuna", {"enqueue": [point]}, "design")
+        with pytest.raises(Exception, match=message):
+            d.search([r], {"e": {"goal": "minimize"}})
+    d = reg.create("design", "optuna", {"enqueue": [{"r": 2.0}]}, "design")
+    assert d.search([r], {"e": {"goal": "minimize"}}).ask()[0].settings == {"r": 2.0}
 
 
 def test_default_tuning_study_tunes_the_shipped_default(registry, shared_scenes, shift_pair):
@@ -282,3 +292,13 @@ def test_optimisation_history_counts_trials_in_whole_numbers(tmp_path, monkeypat
     plots.optimisation_history(history, ["error"], ["minimize"], tmp_path / "h.png")
     ticks = figures[0].axes[0].get_xticks()
     assert len(ticks) >= 3 and np.array_equal(ticks, np.round(ticks))
+
+
+def test_a_wrong_enqueued_setting_is_refused_before_anything_is_written(tmp_path, capsys):
+    design = dict(TUNED["design"], enqueue=[{"weight": 0.5, "segments": 60.5}])
+    path = write_study(tmp_path, HEAD, experiment=[dict(TUNED, design=design, budget={"trials": 2})])
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fusionstereo: error: {path}: experiment 'tuned'.design: ")
+    assert "enqueue[0].segments = 60.5" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

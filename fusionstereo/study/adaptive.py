@@ -18,7 +18,7 @@ import pandas as pd
 
 from ..matching.io import safe_name
 from .analysis import Outcome
-from .expand import Run, coded_settings, expand_runs
+from .expand import Run, coded_settings, expand_runs, goals_of
 from .schema import Experiment, Study, StudyError
 
 
@@ -32,10 +32,6 @@ class SearchRecord:
     stopped: str = ""
     refused: list = field(default_factory=list)     # proposals a stage refused, with why
     history: list = field(default_factory=list)     # per trial: batch, settings, observed
-
-
-def goals_of(exp: Experiment) -> dict:
-    return {name: r.goal_spec() for name, r in exp.responses.items()}
 
 
 def observed_means(exp: Experiment, runs: list[Run], results: dict) -> dict | None:

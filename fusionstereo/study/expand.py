@@ -166,10 +166,24 @@ def all_design_runs(study: Study, reg) -> dict[str, list[Run]]:
     for e in study.experiments:
         if e.adaptive:
             bind(study, e, centre_settings(e), reg, "the factors' centre")
+            check_search(study, e)
             out[e.name] = []
         else:
             out[e.name] = design_runs(study, e, reg)
     return out
+
+
+def goals_of(exp: Experiment) -> dict:
+    return {name: r.goal_spec() for name, r in exp.responses.items()}
+
+
+def check_search(study: Study, exp: Experiment) -> None:
+    """An adaptive design's own checks of its parameters against the factors (the settings
+    it tries first, say) before anything is written: the search it would start, discarded."""
+    try:
+        exp.design.search(exp.factors, goals_of(exp), seed=study.seed)
+    except FusionStereoError as exc:
+        raise StudyError(f"{study.path}: experiment {exp.name!r}.design: {exc}") from None
 
 
 def centre_settings(exp: Experiment) -> dict:

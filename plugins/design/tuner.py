@@ -80,10 +80,15 @@ class OptunaDesign(Design):
             for f in factors:
                 v = point[f.name]
                 bad = (v not in f.levels) if f.levels else not (
-                    isinstance(v, (int, float)) and f.low <= v <= f.high)
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and f.low <= v <= f.high)
                 if bad:
                     raise ParameterError(f"design 'optuna': enqueue[{k}].{f.name} = {v!r} is "
                                          "outside the factor's levels or range")
+                # the sampler would be told a value its integer distribution cannot hold,
+                # while the run took the nearest integer
+                if f.integer and not f.levels and v != round(v):
+                    raise ParameterError(f"design 'optuna': enqueue[{k}].{f.name} = {v!r}: the "
+                                         "factor binds an integer parameter; expected an integer")
         if self.sampler == "nsga2" and len(goals) < 2:
             raise ParameterError("design 'optuna': nsga2 is for two or more responses; with one, "
                                  "use tpe or cmaes")
