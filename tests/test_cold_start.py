@@ -52,7 +52,8 @@ def test_a_match_binds_only_the_kernels_of_its_stages():
         print(json.dumps({"median": float(np.nanmedian(d[:, 10:50])),
                           "pending": sorted(jit._PENDING),
                           "heavy": [m for m in ("statsmodels", "pandas", "optuna", "matplotlib",
-                                                "cma", "plyfile") if m in sys.modules]}))
+                                                "cma", "plyfile", "scipy.linalg")
+                                    if m in sys.modules]}))
     """)
     assert got["median"] == 3.0
     assert "fusionstereo_plugins.cost.nmi_kernels" in got["pending"]
@@ -101,6 +102,37 @@ def test_deferred_kernels_compute_what_numba_computes(tmp_path):
     assert got["before"] is False
     assert got["value"] == sum(float(i * i) for i in range(1000)) + 1000.0
     assert got["dispatcher"] and got["callee"] and got["prange"] and got["parallel"]
+
+
+def test_a_kernel_calling_blas_runs_after_the_set_up_left_scipy_linalg_out(tmp_path):
+    """numba's set-up checks for BLAS by importing scipy.linalg.cython_blas, which the set-up
+    here answers without scipy.linalg: a kernel that calls np.dot and np.linalg.solve still
+    compiles and gives NumPy's answers, importing the real module itself."""
+    (tmp_path / "kern_blas.py").write_text(textwrap.dedent("""
+        import numpy as np
+        from fusionstereo.matching.jit import njit
+
+        @njit(cache=True)
+        def dot_solve(a, b, m, y):
+            return np.dot(a, b), np.linalg.solve(m, y)
+    """))
+    got = run_python("""
+        import json, sys
+        import numpy as np
+        import kern_blas
+        from fusionstereo.matching import jit
+        jit.load_numba()
+        before = "scipy.linalg" in sys.modules
+        a, b = np.arange(6.0).reshape(2, 3), np.array([1.0, -2.0, 0.5])
+        m, y = np.array([[2.0, 1.0], [1.0, 3.0]]), np.array([1.0, 2.0])
+        d, x = kern_blas.dot_solve(a, b, m, y)
+        print(json.dumps({"before": before, "dot": (d - a @ b).tolist(),
+                          "solve": (x - np.linalg.solve(m, y)).tolist(),
+                          "real": hasattr(sys.modules["scipy.linalg.cython_blas"], "__pyx_capi__")}))
+    """, cwd=tmp_path)
+    assert got["before"] is False
+    assert max(map(abs, got["dot"] + got["solve"])) < 1e-12
+    assert got["real"], got
 
 
 # the kernels the default's match loads in a new process (numba's dispatchers holding code

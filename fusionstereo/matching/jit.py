@@ -17,6 +17,8 @@ compile on a 2-core host) says so again with its estimate.
 from __future__ import annotations
 
 import functools
+import gc
+import importlib.util
 import sys
 import threading
 from types import ModuleType
@@ -28,6 +30,7 @@ _BOUND: list = []                         # every dispatcher bind() made, in ord
 _KERNELS: dict[int, Kernel] = {}           # id of a bound dispatcher -> its deferred kernel
 COMPILE_SECONDS = 3.0                     # a kernel's first compile when it gives none
 LONG_COMPILE = 20.0                       # said again for a compile this long
+BLAS_MODULE = "scipy.linalg.cython_blas"  # what numba's set-up imports to check for BLAS
 
 
 def prange(*args):
@@ -85,20 +88,56 @@ def njit(*args, compile_seconds: float = COMPILE_SECONDS, **options):
 
 
 def load_numba() -> ModuleType:
-    """numba, imported on the first call; later kernels are numba's dispatchers at once."""
+    """numba, imported on the first call with its compiler's tables set up (see
+    ``_set_up``); later kernels are numba's dispatchers at once."""
     global _numba, prange
     with _LOCK:
         if _numba is None:
-            import numba  # deferred: the point of this module (numba's import is a fixed cost)
-            from numba.core import event  # deferred: numba's, imported just above
-            notice = _CompileNotice()
-            listener = type("CompileNotice", (event.Listener,), {
-                "on_start": lambda self, e: notice.on_start(e),
-                "on_end": lambda self, e: notice.on_end(e)})
-            event.register("numba:compile", listener())
+            collecting = gc.isenabled()
+            gc.disable()
+            try:
+                numba = _set_up()
+            finally:
+                if collecting:
+                    gc.enable()
+            # numba's objects (about 100,000) live as long as the process: left to the
+            # collector, each full collection and the one at exit walked them all (0.1 to
+            # 0.3 s of a one-shot match); frozen, they are never walked
+            gc.freeze()
             _numba = numba
             prange = numba.prange
         return _numba
+
+
+def _set_up() -> ModuleType:
+    """Import numba, listen to its compiles and set up its typing and target tables, which
+    numba does on the first compile or cache load of a process.
+
+    Setting up imports numba.np.arraymath, whose check that BLAS is there imports
+    scipy.linalg.cython_blas, and so all of scipy.linalg (0.15 to 0.3 s, about half of
+    the set-up), for kernels that call np.dot and the like, which no built-in one does.
+    The check only asks the import to succeed: while the tables are set up, the module's
+    name stands for an empty module when scipy is installed, and it is taken away at
+    once, so a kernel that does call BLAS imports the real one (numba does, when it
+    compiles or first runs such a kernel)."""
+    import numba  # deferred: the point of this module (numba's import is a fixed cost)
+    from numba.core import event  # deferred: numba's, imported just above
+    from numba.core.registry import cpu_target  # deferred: numba's, imported just above
+    notice = _CompileNotice()
+    listener = type("CompileNotice", (event.Listener,), {
+        "on_start": lambda self, e: notice.on_start(e),
+        "on_end": lambda self, e: notice.on_end(e)})
+    event.register("numba:compile", listener())
+    stand_in = None
+    if BLAS_MODULE not in sys.modules and importlib.util.find_spec("scipy") is not None:
+        stand_in = sys.modules[BLAS_MODULE] = ModuleType(BLAS_MODULE)
+    try:
+        cpu_target.typing_context.refresh()
+        cpu_target.target_context.refresh()
+    finally:
+        if stand_in is not None and sys.modules.get(BLAS_MODULE) is stand_in:
+            del sys.modules[BLAS_MODULE]
+    return numba
 
 
 def bind(module_name: str) -> None:

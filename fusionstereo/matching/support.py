@@ -269,7 +269,8 @@ class Aggregator:
                 self.arms = cross_arms(labels, self.radius)
             else:
                 self.arms = box_arms(H, W, self.radius)
-            self.totals = window_sums(np.zeros((0, H, W), np.float32), self.arms, self.radius, 0, W)[0]
+            # no terms, as float64: the signature the costs' float64 terms give window_sums
+            self.totals = window_sums(np.zeros((0, H, W), np.float64), self.arms, self.radius, 0, W)[0]
         else:
             raise ValueError(f"support mode {self.mode!r}: 'segments' or 'pixels' expected")
 

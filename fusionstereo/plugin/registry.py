@@ -138,9 +138,17 @@ class Registry:
     def _load_entry_points(self) -> None:
         only = os.environ.get("FUSIONSTEREO_PLUGINS")
         allowed = {s.strip() for s in only.split(",") if s.strip()} if only else None
+        # a distribution's name and version parse its whole METADATA file on every read
+        # (one parse per entry point, most of the registry's start-up): once each
+        origins: dict[int, tuple[str, str]] = {}
         for ep in sorted(metadata.entry_points(group=GROUP), key=lambda e: e.name):
-            dist = ep.dist.name if ep.dist is not None else "unknown"
-            version = ep.dist.version if ep.dist is not None else "?"
+            if ep.dist is None:
+                dist, version = "unknown", "?"
+            else:
+                if id(ep.dist) not in origins:
+                    meta = ep.dist.metadata
+                    origins[id(ep.dist)] = (meta["Name"], meta["Version"])
+                dist, version = origins[id(ep.dist)]
             if allowed is not None and dist not in allowed:
                 continue
             label = f"{ep.name} = {ep.value}"

@@ -100,7 +100,8 @@ class Census(TermCost):
     def score(self, left, right, disparities, support):
         # the fused kernel; terms and finish are the reference it is tested against
         return kernels.score(kernels.hamming_scores, self.features(left), self.features(right),
-                             disparities, support, left.shape[:2], float(self.bits))
+                             disparities, support, left.shape[:2], float(self.bits),
+                             rows=kernels.hamming_scores3)
 
     def finish(self, sums, n):
         return 1.0 - sums[0] / n / self.bits

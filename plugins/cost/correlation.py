@@ -55,7 +55,8 @@ class _Moments(TermCost):
         fl, fr = self.features(left)[0], self.features(right)[0]
         l64 = fl.astype(np.float64)    # L^2 in float32 would lose a small window's variance
         return kernels.score(kernels.moment_scores, fl, fr, disparities, support, left.shape[:2],
-                             self.zero_mean, fixed=np.stack([l64, l64 * l64]))
+                             self.zero_mean, fixed=np.stack([l64, l64 * l64]),
+                             rows=kernels.moment_scores3)
 
 
 class NCC(_Moments):

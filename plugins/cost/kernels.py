@@ -240,10 +240,6 @@ def moment_scores(fl, fr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed_
     K, T = 3, 6
     for i in prange(ds.size):
         d = ds[i]
-        if mode == PIXELS and r == 1:     # the default's support: one pass per row
-            moment_rows(fl, fr, d, arms, fixed_pix, min_overlap, zero_mean,
-                        np.zeros((3, 3, W), np.float64), out[i])
-            continue
         x0, x1 = max(0, d), min(W, W + d)
         trow = np.zeros((K, W), np.float64)
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, T, W), np.float64)
@@ -306,9 +302,6 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
     H, W = cl.shape
     for i in prange(ds.size):
         d = ds[i]
-        if mode == PIXELS and r == 1:     # the default's support: one pass per row
-            hamming_rows(cl, cr, d, arms, fixed_pix, min_overlap, bits, out[i])
-            continue
         x0, x1 = max(0, d), min(W, W + d)
         trow = np.zeros((1, W), np.float32)
         ring = np.zeros((2 * r + 1 if mode != SEGMENTS else 1, 2, W), np.float32)
@@ -332,15 +325,36 @@ def hamming_scores(cl, cr, ds, mode, labels, n, arms, r, fixed, fixed_pix, fixed
                     out[i, 0])
 
 
-def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None):
+# -- the default's support (pixel mode, radius 1): window3's one pass per row ----------------
+# Kernels of their own, not a branch of the general ones: a kernel's cached code holds all
+# it calls, and a match on this support then loads a quarter of the general kernel's code.
+@njit(cache=True, nogil=True, parallel=True, fastmath=FAST)
+def moment_scores3(fl, fr, ds, arms, fixed_pix, min_overlap, zero_mean, out):
+    """moment_scores on one-pixel-radius windows (pixel mode)."""
+    W = fl.shape[1]
+    for i in prange(ds.size):
+        moment_rows(fl, fr, ds[i], arms, fixed_pix, min_overlap, zero_mean,
+                    np.zeros((3, 3, W), np.float64), out[i])
+
+
+@njit(cache=True, nogil=True, parallel=True, fastmath=FAST)
+def hamming_scores3(cl, cr, ds, arms, fixed_pix, min_overlap, bits, out):
+    """hamming_scores on one-pixel-radius windows (pixel mode)."""
+    for i in prange(ds.size):
+        hamming_rows(cl, cr, ds[i], arms, fixed_pix, min_overlap, bits, out[i])
+
+
+def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None, rows=None):
     """Run a fused kernel over ``support`` -> Scores (D x regions). ``fixed``: F x H x W
-    terms of the left view alone, summed once."""
+    terms of the left view alone, summed once; ``rows``: the kernel's one-pass form on
+    one-pixel-radius windows in pixel mode (``moment_scores3``, ``hamming_scores3``),
+    used there."""
     agg = Aggregator(support, shape)
     ds = np.arange(disparities[0], disparities[1] + 1, dtype=np.int64)
     out = agg.volume(len(ds))
     H, W = shape
-    if fixed is None:
-        fixed = np.zeros((0, H, W), np.float32)
+    if fixed is None:       # float64, as the moments' terms: one signature of window_sums
+        fixed = np.zeros((0, H, W), np.float64)
     else:   # float64 kept: the moments' L^2 needs it
         fixed = np.ascontiguousarray(fixed, np.float64 if fixed.dtype == np.float64 else np.float32)
     pixels = agg.mode_code == PIXELS
@@ -352,6 +366,10 @@ def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None):
     else:
         fixed_pix = np.zeros((1, fixed.shape[0] + 1, 1))
         fixed_seg = segment_sums(fixed, agg.labels, agg.n, 0, W)
-    kernel(fl, fr, ds, agg.mode_code, agg.labels, agg.n, agg.arms, agg.radius, fixed, fixed_pix,
-           fixed_seg, float(support.min_overlap), *extra, out if pixels else out[:, None, :])
+    if rows is not None and pixels and agg.radius == 1:
+        rows(fl, fr, ds, agg.arms, fixed_pix, float(support.min_overlap), *extra, out)
+    else:
+        kernel(fl, fr, ds, agg.mode_code, agg.labels, agg.n, agg.arms, agg.radius, fixed,
+               fixed_pix, fixed_seg, float(support.min_overlap), *extra,
+               out if pixels else out[:, None, :])
     return Scores(out, ds, agg.mode)
