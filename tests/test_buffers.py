@@ -157,3 +157,29 @@ def test_a_forked_worker_writes_into_its_own_copy():
     assert buffers.counts()["reused"] >= 1 and not (c == 9).any()
     del c
     buffers.release()
+
+
+def test_reserved_volumes_are_made_ahead_and_serve_the_match_that_asks(monkeypatch):
+    """reserve() makes the pooled volumes the pool lacks idle, in a thread, their pages
+    faulted in; the match's requests take them (the one made meanwhile waited for), none is
+    made twice, and what the pool already holds idle, or is too small to pool, is not made."""
+    buffers.release()
+    m = buffers.MIN_BYTES
+    buffers.begin_match()
+    spare = empty_volume((m,), np.uint8)
+    del spare                                         # one idle m block already there
+    before = buffers.counts()
+    thread = buffers.reserve([((m,), np.uint8), ((m // 4,), np.float32), ((m // 2,), np.uint16),
+                              ((2, m), np.uint8), ((10,), np.float64)])
+    got = [empty_volume((m,), np.uint8), empty_volume((m // 4,), np.float32),
+           empty_volume((2 * m,), np.uint8)]          # the last perhaps while being made
+    thread.join()
+    after = buffers.counts()
+    # made: two m blocks (one m idle already) and the 2 m one; the 10 doubles are not pooled
+    assert after["allocated"] - before["allocated"] == 3
+    assert after["reused"] - before["reused"] == 3
+    assert buffers.held() == (4 * m, m)               # one reserved m block left idle
+    assert all(v.flags.writeable and not v.any() for v in got)   # fresh pages are zero
+    assert buffers.reserve([((m,), np.uint8)]) is None          # the idle one serves it
+    del got
+    buffers.release()

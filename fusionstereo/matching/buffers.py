@@ -12,7 +12,7 @@ idle volume fits lets go only the idle volumes this match has not claimed, so a 
 strips keeps its strips' volumes and SGM's sums both. What is kept is bounded by
 ``CAP_FRACTION`` of the physical memory (least recently used go first); requests below
 ``MIN_BYTES`` or above ``MAX_BYTES`` go to ``np.empty``. ``release()`` lets the idle volumes
-go; ``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off.
+go; ``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off; ``reserve`` makes them ahead.
 """
 from __future__ import annotations
 
@@ -21,13 +21,15 @@ import mmap
 import os
 import sys
 import threading
+from collections import Counter
 
 import numpy as np
 
 MIN_BYTES = 32 << 20
 MAX_BYTES = 4 << 30
 CAP_FRACTION = 0.5
-_lock = threading.Lock()
+_lock = threading.Condition()        # waited on for a volume that reserve() is making
+_pending: Counter = Counter()        # byte size -> volumes of that size reserve() is making
 _pool: list[np.ndarray] = []         # uint8 blocks, least recently handed out first
 _match: list[int] = []               # the match that last claimed each block of _pool
 _current = [0]
@@ -58,11 +60,15 @@ def _idle(block: np.ndarray) -> bool:
     return _count(block) <= _BASELINE
 
 
-def _anonymous(nbytes: int) -> mmap.mmap:
+def _anonymous(nbytes: int, populate: bool = False) -> mmap.mmap:
     """A private anonymous mapping: mmap's default is a shared one, which a forked worker
-    would write into together with its parent."""
+    would write into together with its parent. ``populate``: its pages made at once, by
+    the system (MAP_POPULATE, where there is one), not on first touch."""
     if hasattr(mmap, "MAP_PRIVATE"):
-        return mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+        flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS
+        if populate:
+            flags |= getattr(mmap, "MAP_POPULATE", 0)
+        return mmap.mmap(-1, nbytes, flags=flags)
     return mmap.mmap(-1, nbytes)        # Windows: a mapping of the page file, not inherited
 
 
@@ -85,15 +91,10 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
     if not _ENABLED or nbytes < MIN_BYTES or nbytes > MAX_BYTES:
         return np.empty(shape, dtype)
     with _lock:
-        found = None
-        for i in range(len(_pool)):
-            block = _pool[i]
-            if block.nbytes == nbytes and _idle(block):
-                found = _pool.pop(i)
-                _match.pop(i)
-                _counts["reused"] += 1
-                break
-            del block
+        found = _take(nbytes)
+        while found is None and _pending[nbytes]:
+            _lock.wait()                # reserve() is making one of this size
+            found = _take(nbytes)
         if found is None:
             _evict(before=_current[0])
             cap = _cap()
@@ -107,6 +108,71 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
         _pool.append(found)
         _match.append(_current[0])
         return found.view(dtype).reshape(shape)
+
+
+def _take(nbytes: int) -> np.ndarray | None:
+    """An idle block of ``nbytes`` taken out of the pool (the lock held), or None."""
+    for i in range(len(_pool)):
+        block = _pool[i]
+        if block.nbytes == nbytes and _idle(block):
+            _match.pop(i)
+            _counts["reused"] += 1
+            return _pool.pop(i)
+        del block
+    return None
+
+
+def reserve(volumes) -> threading.Thread | None:
+    """Make the pooled volumes among ``volumes`` ((shape, dtype) each) that the pool lacks
+    idle, in a thread of their own, their pages faulted in at once by the system; a request
+    for one of them meanwhile waits for it. They belong to the current match
+    (``begin_match``); nothing beyond the pool's cap. Returns the thread, or None when
+    nothing is to be made.
+
+    Touched page by page, a new volume costs its first writer 0.7 ms a MB (a first match's
+    scoring on Motorcycle, 0.2 s), where a match starts with work that leaves a core idle
+    (numba's import and set-up)."""
+    sizes = [math.prod(int(n) for n in shape) * np.dtype(dtype).itemsize
+             for shape, dtype in volumes]
+    sizes = [n for n in sizes if MIN_BYTES <= n <= MAX_BYTES]
+    if not _ENABLED or not sizes:
+        return None
+    with _lock:
+        idle = Counter()
+        for i in range(len(_pool)):
+            block = _pool[i]
+            if _idle(block):
+                idle[block.nbytes] += 1
+            del block
+        need = []
+        for n in sizes:
+            if idle[n]:
+                idle[n] -= 1
+            else:
+                need.append(n)
+        if not need or sum(b.nbytes for b in _pool) + sum(need) > _cap():
+            return None
+        _pending.update(need)
+        match = _current[0]
+
+    def make():
+        for n in need:
+            try:
+                block = np.frombuffer(_anonymous(n, populate=True), np.uint8)
+            except (OSError, ValueError):   # no memory for it now: the request makes its own
+                block = None
+            with _lock:
+                if block is not None:
+                    _pool.append(block)
+                    _match.append(match)
+                    _counts["allocated"] += 1
+                _pending[n] -= 1
+                _lock.notify_all()
+            del block
+
+    thread = threading.Thread(target=make, name="fusionstereo-reserve", daemon=True)
+    thread.start()
+    return thread
 
 
 def _cap() -> float:

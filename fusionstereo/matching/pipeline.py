@@ -240,17 +240,38 @@ class Pipeline:
         rows = self.rows or max(1, self.volume_bytes // (2 * per_row) - 2 * self.margin(support))
         return None if rows >= H else int(rows)
 
+    def eight_bit(self) -> bool:
+        """The one cost writes the selector's 8-bit costs itself (``costs8``, taken by
+        ``select_costs``), with no fuser between."""
+        return (self.fuser is None and len(self.costs) == 1
+                and hasattr(self.selector, "select_costs")
+                and hasattr(next(iter(self.costs.values())), "costs8"))
+
     def costs8(self, pair: StereoPair, support: Support):
         """(8-bit costs, defined mask) of the one cost, when it writes them for this support
-        (``costs8``) and the selector takes them (``select_costs``) with no fuser between:
-        the same costs the selector makes of the float scores, without their volume. None
-        otherwise; then the scores go through the stage cache as always."""
-        if self.fuser is not None or len(self.costs) != 1 or not hasattr(self.selector, "select_costs"):
+        (``eight_bit``): the same costs the selector makes of the float scores, without
+        their volume. None otherwise; then the scores go through the stage cache as always."""
+        if not self.eight_bit():
             return None
         cost = next(iter(self.costs.values()))
-        if not hasattr(cost, "costs8"):
-            return None
         return cost.costs8(pair.left, pair.right, pair.disparities, support)
+
+    def reserve(self, pair: StereoPair) -> None:
+        """Have the scratch pool make ahead, in a thread of its own, the volumes this match
+        of ``pair`` will ask for, as its costs and selector say (``volumes(shape,
+        n_disparities, support)``, where a stage has it), while the match starts
+        (buffers.reserve). Only a match scored whole through the float volumes: strips
+        and the 8-bit path ask for others."""
+        support = Support(**self.support)
+        if self.eight_bit() or self.strip_rows(pair, support) is not None:
+            return
+        D = pair.disparities[1] - pair.disparities[0] + 1
+        wanted = []
+        for stage in (*self.costs.values(), self.selector):
+            volumes = getattr(stage, "volumes", None)
+            if volumes is not None:
+                wanted += volumes(pair.shape, D, support)
+        buffers.reserve(wanted)
 
     def margin(self, support: Support) -> int:
         return int(support.radius) + max(int(getattr(c, "row_reach", 0) or 0) for c in self.costs.values())
@@ -299,6 +320,7 @@ class Pipeline:
     def run(self, pair: StereoPair, refine: bool = True) -> DisparityMap:
         pair.validate()
         buffers.begin_match()
+        self.reserve(pair)
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
 

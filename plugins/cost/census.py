@@ -73,6 +73,8 @@ class Census(TermCost):
     strictly increasing map of grey levels (it only sees their order).
     """
 
+    volumes = staticmethod(kernels.volumes)
+
     name = "census"
     summary = "census transform + Hamming distance, 1 - h/bits; order-based (monotonic-invariant)"
     invariances = frozenset({"bias", "gain", "gamma", "monotonic"})
@@ -126,6 +128,8 @@ class Rank(TermCost):
 
     Similarity 1 - mean |rank_L - rank_R| / (window pixels - 1). Monotonic-invariant.
     """
+
+    volumes = staticmethod(kernels.volumes)
 
     name = "rank"
     summary = "rank transform + absolute difference; order-based (monotonic-invariant)"

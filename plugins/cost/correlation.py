@@ -37,6 +37,7 @@ def moment_terms(fl, fr, d, out):
 
 
 class _Moments(TermCost):
+    volumes = staticmethod(kernels.volumes)
     n_terms = 5
     row_reach = 0
     clip = True        # a correlation of equal windows can round to 1 + 1e-7

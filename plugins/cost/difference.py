@@ -62,6 +62,7 @@ def bt_terms(fl, fr, d, out):
 
 
 class _Difference(TermCost):
+    volumes = staticmethod(kernels.volumes)
     n_terms = 1
     row_reach = 0
     op = kernels.ABS        # the per-pixel term of the fused kernel

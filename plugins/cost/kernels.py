@@ -344,6 +344,13 @@ def hamming_scores3(cl, cr, ds, arms, fixed_pix, min_overlap, bits, out):
         hamming_rows(cl, cr, ds[i], arms, fixed_pix, min_overlap, bits, out[i])
 
 
+def volumes(shape, n_disparities, support) -> list:
+    """The pooled volumes ``score`` asks for (``volumes`` of a cost scored by these kernels,
+    which a match reserves ahead: matching.pipeline): the D x H x W float32 scores in pixel
+    mode."""
+    return [((n_disparities, *shape), np.float32)] if support.mode == "pixels" else []
+
+
 def score(kernel, fl, fr, disparities, support, shape, *extra, fixed=None, rows=None):
     """Run a fused kernel over ``support`` -> Scores (D x regions). ``fixed``: F x H x W
     terms of the left view alone, summed once; ``rows``: the kernel's one-pass form on

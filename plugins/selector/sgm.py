@@ -450,6 +450,12 @@ class SGM(Selector):
         v = self._input(inputs)
         return self.select_strips([(0, v.shape[1], inputs)], disparities, v.shape[1:])
 
+    @staticmethod
+    def volumes(shape, n_disparities, support) -> list:
+        """The 8-bit costs and the 16-bit sums that ``select`` asks the scratch pool for."""
+        H, W = shape
+        return [((H, W, padded(n_disparities)), np.uint8), ((H, W, padded(n_disparities)), np.uint16)]
+
     def select_strips(self, strips, disparities, shape):
         """As ``select``, the input arriving as (y0, y1, inputs of rows y0..y1): only the
         8-bit costs of the whole pair are held, never its float volume."""
