@@ -17,6 +17,7 @@ import numpy as np
 from fusionstereo import Param, ParameterError, Selector, empty_volume
 from fusionstereo.matching.jit import njit, prange
 
+from .paths import WRAP, path_start, path_step, path_step3
 from .wta import best_of
 
 COST_SCALE = 255           # the cost of similarity 0 (and of an undefined score)
@@ -76,58 +77,24 @@ def quantise_costs(sim, scale, out):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _path_step(C, S, y, x, prev, cur, k, xp, xc, p1, p2, m):
-    """cur[k, xc, d] = C[y, x, d] + min(p[d], p[d -+ 1] + p1, m + p2) - m, where
-    p = prev[k, xp] and m = min(p), added to S[y, x, d]; returns min(cur[k, xc]). prev and
-    cur are int16, padded (entry d + 1; entries 0 and D + 1 are PAD).
-
-    The minimum of the new path costs is taken as they are made, for the next step: a pass
-    of its own over them lay on the chain of dependent steps along the path (5 to 10 % of
-    the horizontal paths' time). It indexes the whole arrays: views of their rows, made at
-    every step, made the paths 30 to 40 % slower (51 to 128 disparities)."""
-    D = C.shape[2]
-    jump = np.int16(m + p2)
-    low = np.int16(PAD)
-    for d in range(D):
-        best = min(min(prev[k, xp, d + 1], jump),
-                   np.int16(min(prev[k, xp, d], prev[k, xp, d + 2]) + p1))
-        v = np.int16(np.int16(C[y, x, d]) + best - m)
-        cur[k, xc, d + 1] = v
-        low = min(low, v)
-        S[y, x, d] = np.uint16(S[y, x, d] + v)
-    return low
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _path_start(C, S, y, x, cur, k, xc):
-    """A path's first pixel: its path costs are its costs; returns their minimum."""
-    D = C.shape[2]
-    low = np.int16(PAD)
-    for d in range(D):
-        v = np.int16(C[y, x, d])
-        cur[k, xc, d + 1] = v
-        low = min(low, v)
-        S[y, x, d] = np.uint16(S[y, x, d] + v)
-    return low
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _row_sweep(C, S, y0, y1, Ba, Bb, low, x0, step, p1, p2):
     """The paths along rows y0..y1 from column x0 in direction ``step``, the rows side by
     side; the i-th column's path costs go to Ba (i even) or Bb (i odd). low: each row's
     minimum of its last path costs."""
-    W = C.shape[1]
+    W, D = C.shape[1:]
     for y in range(y0, y1):
-        low[y - y0] = _path_start(C, S, y, x0, Ba, y - y0, 0)
+        low[y - y0] = path_start(C, y, x0, D, Ba, y - y0, 0, S, y, WRAP)
     x = x0
     for i in range(1, W):
         x += step
         if i % 2 == 1:
             for y in range(y0, y1):
-                low[y - y0] = _path_step(C, S, y, x, Ba, Bb, y - y0, 0, 0, p1, p2, low[y - y0])
+                low[y - y0] = path_step(C, y, x, D, Ba, y - y0, 0, Bb, y - y0, 0, p1, p2,
+                                         low[y - y0], S, y, WRAP)
         else:
             for y in range(y0, y1):
-                low[y - y0] = _path_step(C, S, y, x, Bb, Ba, y - y0, 0, 0, p1, p2, low[y - y0])
+                low[y - y0] = path_step(C, y, x, D, Bb, y - y0, 0, Ba, y - y0, 0, p1, p2,
+                                         low[y - y0], S, y, WRAP)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -157,38 +124,6 @@ def horizontal_paths(C, S, p1, p2):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _path_step3(C, S, y, x, prev, cur, k, p1, p2, m0, m1, m2):
-    """The three paths into (y, x) from the previous row (from x - 1, x and x + 1: entries
-    k, k + 1, k + 2 of prev and cur, minima m0, m1, m2) in one loop over the disparities, as
-    _path_step makes each: C[y, x] read and S[y, x] written once for all three (0.85 to 0.91
-    of the vertical paths' time from 585 x 395 x 64 to 1482 x 1000 x 128, the same sums).
-    Returns the three minima of the new path costs."""
-    D = C.shape[2]
-    j0, j1, j2 = np.int16(m0 + p2), np.int16(m1 + p2), np.int16(m2 + p2)
-    l0 = l1 = l2 = np.int16(PAD)
-    for d in range(D):
-        c = np.int16(C[y, x, d])
-        b0 = min(min(prev[k, x - 1, d + 1], j0),
-                 np.int16(min(prev[k, x - 1, d], prev[k, x - 1, d + 2]) + p1))
-        b1 = min(min(prev[k + 1, x, d + 1], j1),
-                 np.int16(min(prev[k + 1, x, d], prev[k + 1, x, d + 2]) + p1))
-        b2 = min(min(prev[k + 2, x + 1, d + 1], j2),
-                 np.int16(min(prev[k + 2, x + 1, d], prev[k + 2, x + 1, d + 2]) + p1))
-        v0 = np.int16(c + b0 - m0)
-        v1 = np.int16(c + b1 - m1)
-        v2 = np.int16(c + b2 - m2)
-        cur[k, x, d + 1] = v0
-        cur[k + 1, x, d + 1] = v1
-        cur[k + 2, x, d + 1] = v2
-        l0 = min(l0, v0)
-        l1 = min(l1, v1)
-        l2 = min(l2, v2)
-        # sums modulo 2^16 in any order: one add of the three equals three adds
-        S[y, x, d] = np.uint16(S[y, x, d] + np.uint16(v0 + v1 + v2))
-    return l0, l1, l2
-
-
-@njit(cache=True, nogil=True, inline="always")
 def _row_of_paths(C, S, y, first, prev, cur, lows, lowc, k0, dirs, p1, p2):
     """One row of a sweep's vertical and diagonal paths: for each pixel, the paths coming from
     the previous row (pixels x + dirs[k] of ``prev[k0 + k]``, whose minima are
@@ -199,9 +134,9 @@ def _row_of_paths(C, S, y, first, prev, cur, lows, lowc, k0, dirs, p1, p2):
     if dirs.size == 3 and not first and W > 2:
         _edge_paths(C, S, y, 0, prev, cur, lows, lowc, k0, dirs, p1, p2, False)
         for x in range(1, W - 1):
-            lowc[k0, x], lowc[k0 + 1, x], lowc[k0 + 2, x] = _path_step3(
-                C, S, y, x, prev, cur, k0, p1, p2,
-                lows[k0, x - 1], lows[k0 + 1, x], lows[k0 + 2, x + 1])
+            lowc[k0, x], lowc[k0 + 1, x], lowc[k0 + 2, x] = path_step3(
+                C, y, x, C.shape[2], prev, cur, k0, p1, p2,
+                lows[k0, x - 1], lows[k0 + 1, x], lows[k0 + 2, x + 1], S, y, WRAP)
         _edge_paths(C, S, y, W - 1, prev, cur, lows, lowc, k0, dirs, p1, p2, False)
         return
     for x in range(W):
@@ -212,14 +147,14 @@ def _row_of_paths(C, S, y, first, prev, cur, lows, lowc, k0, dirs, p1, p2):
 def _edge_paths(C, S, y, x, prev, cur, lows, lowc, k0, dirs, p1, p2, first):
     """The paths into (y, x) one by one: at a row's ends, in a sweep's first row, and with
     one direction only."""
-    W = C.shape[1]
+    W, D = C.shape[1:]
     for k in range(dirs.size):
         xp = x + dirs[k]
         if first or xp < 0 or xp >= W:
-            lowc[k0 + k, x] = _path_start(C, S, y, x, cur, k0 + k, x)
+            lowc[k0 + k, x] = path_start(C, y, x, D, cur, k0 + k, x, S, y, WRAP)
         else:
-            lowc[k0 + k, x] = _path_step(C, S, y, x, prev, cur, k0 + k, xp, x, p1, p2,
-                                         lows[k0 + k, xp])
+            lowc[k0 + k, x] = path_step(C, y, x, D, prev, k0 + k, xp, cur, k0 + k, x, p1, p2,
+                                        lows[k0 + k, xp], S, y, WRAP)
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -17,78 +17,10 @@ from __future__ import annotations
 import numpy as np
 from fusionstereo.matching.jit import njit, prange
 
+from .paths import SAT, SATURATE, SET, path_start, path_step, path_step3
+
 MAX_P2 = 15300             # 255 + 2 P2 must stay below 2^15 (path costs plus a penalty)
-SAT = 65535
 GROUP = 4                  # rows whose paths along the row run side by side
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _put(srow, g, x, d, v, add):
-    """srow[g, x, d] += v saturating at 65535 (``add``), or = v."""
-    if add:
-        srow[g, x, d] = np.uint16(min(np.int32(srow[g, x, d]) + np.int32(v), SAT))
-    else:
-        srow[g, x, d] = np.uint16(v)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _start(C, y, x, D, cur, k, xc, srow, g, add):
-    """A path's first pixel (y, x): its path costs (into cur[k, xc]) are its costs, added
-    into srow[g, x] (``add``: saturating; else srow[g, x] is set to them); returns their
-    minimum."""
-    low = np.int16(32767)
-    for d in range(D):
-        v = np.int16(C[y, x, d])
-        cur[k, xc, d + 1] = v
-        low = min(low, v)
-        _put(srow, g, x, d, v, add)
-    return low
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _step(C, y, x, D, prev, kp, xp, cur, kc, xc, p1, p2, m, srow, g, add):
-    """cur[kc, xc, d + 1] = C[y, x, d] + min(p[d], p[d -+ 1] + p1, m + p2) - m with
-    p = prev[kp, xp] (padded: entry d + 1) and m = min(p), into srow[g, x] as ``_start``
-    puts it; returns min(cur[kc, xc])."""
-    jump = np.int16(m + p2)
-    low = np.int16(32767)
-    for d in range(D):
-        best = min(min(prev[kp, xp, d + 1], jump),
-                   np.int16(min(prev[kp, xp, d], prev[kp, xp, d + 2]) + p1))
-        v = np.int16(np.int16(C[y, x, d]) + best - m)
-        cur[kc, xc, d + 1] = v
-        low = min(low, v)
-        _put(srow, g, x, d, v, add)
-    return low
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _step3(C, y, x, D, prev, cur, p1, p2, m0, m1, m2, srow, g):
-    """The three downward paths into (y, x), from (y - 1, x - 1), (y - 1, x) and
-    (y - 1, x + 1) (entries 0, 1, 2 of prev and cur, minima m0, m1, m2), in one loop over
-    the disparities as ``_step`` makes each; srow[g, x] is set to their sum (three path
-    costs below 2^15 - 255 - P2 each: it fits 16 bits unsaturated). Returns the minima."""
-    j0, j1, j2 = np.int16(m0 + p2), np.int16(m1 + p2), np.int16(m2 + p2)
-    l0 = l1 = l2 = np.int16(32767)
-    for d in range(D):
-        c = np.int16(C[y, x, d])
-        b0 = min(min(prev[0, x - 1, d + 1], j0),
-                 np.int16(min(prev[0, x - 1, d], prev[0, x - 1, d + 2]) + p1))
-        b1 = min(min(prev[1, x, d + 1], j1),
-                 np.int16(min(prev[1, x, d], prev[1, x, d + 2]) + p1))
-        b2 = min(min(prev[2, x + 1, d + 1], j2),
-                 np.int16(min(prev[2, x + 1, d], prev[2, x + 1, d + 2]) + p1))
-        v0 = np.int16(c + b0 - m0)
-        v1 = np.int16(c + b1 - m1)
-        v2 = np.int16(c + b2 - m2)
-        cur[0, x, d + 1] = v0
-        cur[1, x, d + 1] = v1
-        cur[2, x, d + 1] = v2
-        l0 = min(l0, v0)
-        l1 = min(l1, v1)
-        l2 = min(l2, v2)
-        srow[g, x, d] = np.uint16(np.int32(v0) + np.int32(v1) + np.int32(v2))
-    return l0, l1, l2
 
 
 @njit(cache=True, nogil=True)
@@ -96,17 +28,17 @@ def _down_edge(C, y, x, D, prev, cur, lp, lc, p1, p2, srow, g):
     """The three downward paths into a row's end x: the diagonal one from outside starts.
     Not inlined (two pixels a row): its three loops over the disparities compile once."""
     W = C.shape[1]
-    lc[1, x] = _step(C, y, x, D, prev, 1, x, cur, 1, x, p1, p2, lp[1, x], srow, g, False)
+    lc[1, x] = path_step(C, y, x, D, prev, 1, x, cur, 1, x, p1, p2, lp[1, x], srow, g, SET)
     if x == 0:
-        lc[0, x] = _start(C, y, x, D, cur, 0, x, srow, g, True)
+        lc[0, x] = path_start(C, y, x, D, cur, 0, x, srow, g, SATURATE)
     else:
-        lc[0, x] = _step(C, y, x, D, prev, 0, x - 1, cur, 0, x, p1, p2, lp[0, x - 1], srow, g,
-                         True)
+        lc[0, x] = path_step(C, y, x, D, prev, 0, x - 1, cur, 0, x, p1, p2, lp[0, x - 1], srow,
+                             g, SATURATE)
     if x == W - 1:
-        lc[2, x] = _start(C, y, x, D, cur, 2, x, srow, g, True)
+        lc[2, x] = path_start(C, y, x, D, cur, 2, x, srow, g, SATURATE)
     else:
-        lc[2, x] = _step(C, y, x, D, prev, 2, x + 1, cur, 2, x, p1, p2, lp[2, x + 1], srow, g,
-                         True)
+        lc[2, x] = path_step(C, y, x, D, prev, 2, x + 1, cur, 2, x, p1, p2, lp[2, x + 1], srow,
+                             g, SATURATE)
 
 
 @njit(cache=True, nogil=True)
@@ -114,10 +46,10 @@ def _down_first(C, y, D, cur, lc, diagonal, srow, g):
     """A band's first row: every downward path starts there."""
     W = C.shape[1]
     for x in range(W):
-        lc[1, x] = _start(C, y, x, D, cur, 1, x, srow, g, False)
+        lc[1, x] = path_start(C, y, x, D, cur, 1, x, srow, g, SET)
         if diagonal:
-            lc[0, x] = _start(C, y, x, D, cur, 0, x, srow, g, True)
-            lc[2, x] = _start(C, y, x, D, cur, 2, x, srow, g, True)
+            lc[0, x] = path_start(C, y, x, D, cur, 0, x, srow, g, SATURATE)
+            lc[2, x] = path_start(C, y, x, D, cur, 2, x, srow, g, SATURATE)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -130,16 +62,16 @@ def _down_row(C, y, D, first, prev, cur, lp, lc, diagonal, p1, p2, srow, g):
     elif diagonal and W > 2:
         _down_edge(C, y, 0, D, prev, cur, lp, lc, p1, p2, srow, g)
         for x in range(1, W - 1):
-            lc[0, x], lc[1, x], lc[2, x] = _step3(C, y, x, D, prev, cur, p1, p2, lp[0, x - 1],
-                                                  lp[1, x], lp[2, x + 1], srow, g)
+            lc[0, x], lc[1, x], lc[2, x] = path_step3(C, y, x, D, prev, cur, 0, p1, p2,
+                                                      lp[0, x - 1], lp[1, x], lp[2, x + 1],
+                                                      srow, g, SET)
         _down_edge(C, y, W - 1, D, prev, cur, lp, lc, p1, p2, srow, g)
     elif diagonal:              # a row of one or two pixels: each is an end
         for x in range(W):
             _down_edge(C, y, x, D, prev, cur, lp, lc, p1, p2, srow, g)
     else:
         for x in range(W):
-            lc[1, x] = _step(C, y, x, D, prev, 1, x, cur, 1, x, p1, p2, lp[1, x], srow, g,
-                             False)
+            lc[1, x] = path_step(C, y, x, D, prev, 1, x, cur, 1, x, p1, p2, lp[1, x], srow, g, SET)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -151,22 +83,22 @@ def _row_paths(C, y0, n, D, ha, hb, low, p1, p2, srow):
     alias and costs numba its no-alias loops). Added into srow[g], saturating."""
     W = C.shape[1]
     for g in range(n):
-        low[2 * g] = _start(C, y0 + g, 0, D, ha, 2 * g, 0, srow, g, True)
-        low[2 * g + 1] = _start(C, y0 + g, W - 1, D, ha, 2 * g + 1, 0, srow, g, True)
+        low[2 * g] = path_start(C, y0 + g, 0, D, ha, 2 * g, 0, srow, g, SATURATE)
+        low[2 * g + 1] = path_start(C, y0 + g, W - 1, D, ha, 2 * g + 1, 0, srow, g, SATURATE)
     for x in range(1, W):
         xr = W - 1 - x
         if x % 2 == 1:
             for g in range(n):
-                low[2 * g] = _step(C, y0 + g, x, D, ha, 2 * g, 0, hb, 2 * g, 0, p1, p2,
-                                   low[2 * g], srow, g, True)
-                low[2 * g + 1] = _step(C, y0 + g, xr, D, ha, 2 * g + 1, 0, hb, 2 * g + 1, 0,
-                                       p1, p2, low[2 * g + 1], srow, g, True)
+                low[2 * g] = path_step(C, y0 + g, x, D, ha, 2 * g, 0, hb, 2 * g, 0, p1, p2,
+                                   low[2 * g], srow, g, SATURATE)
+                low[2 * g + 1] = path_step(C, y0 + g, xr, D, ha, 2 * g + 1, 0, hb, 2 * g + 1, 0,
+                                       p1, p2, low[2 * g + 1], srow, g, SATURATE)
         else:
             for g in range(n):
-                low[2 * g] = _step(C, y0 + g, x, D, hb, 2 * g, 0, ha, 2 * g, 0, p1, p2,
-                                   low[2 * g], srow, g, True)
-                low[2 * g + 1] = _step(C, y0 + g, xr, D, hb, 2 * g + 1, 0, ha, 2 * g + 1, 0,
-                                       p1, p2, low[2 * g + 1], srow, g, True)
+                low[2 * g] = path_step(C, y0 + g, x, D, hb, 2 * g, 0, ha, 2 * g, 0, p1, p2,
+                                   low[2 * g], srow, g, SATURATE)
+                low[2 * g + 1] = path_step(C, y0 + g, xr, D, hb, 2 * g + 1, 0, ha, 2 * g + 1, 0,
+                                       p1, p2, low[2 * g + 1], srow, g, SATURATE)
 
 
 @njit(cache=True, nogil=True, inline="always")
