@@ -2,6 +2,7 @@
 plotting, a match binds only the kernels of the stages it runs, and numba's deferred kernels
 compute what numba's own would. Each check runs in a new process, where nothing is imported yet."""
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -102,6 +103,26 @@ def test_deferred_kernels_compute_what_numba_computes(tmp_path):
     assert got["before"] is False
     assert got["value"] == sum(float(i * i) for i in range(1000)) + 1000.0
     assert got["dispatcher"] and got["callee"] and got["prange"] and got["parallel"]
+
+
+def test_numbas_set_up_freezes_its_objects_and_lets_openmp_threads_sleep():
+    """After load_numba: numba's objects are out of the collector's walks (frozen), its
+    parallel loops' threads wait asleep unless the caller chose otherwise, and the set-up
+    left scipy.linalg unimported."""
+    code = """
+        import gc, json, os, sys
+        from fusionstereo.matching import jit
+        before = gc.get_freeze_count()
+        jit.load_numba()
+        print(json.dumps({"frozen": gc.get_freeze_count() - before,
+                          "policy": os.environ.get("OMP_WAIT_POLICY"),
+                          "linalg": "scipy.linalg" in sys.modules}))
+    """
+    got = run_python(code)
+    assert got["frozen"] > 50_000 and got["policy"] == "PASSIVE" and not got["linalg"]
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
+                         text=True, env={**os.environ, "OMP_WAIT_POLICY": "ACTIVE"})
+    assert json.loads(out.stdout.strip().splitlines()[-1])["policy"] == "ACTIVE", out.stderr
 
 
 def test_a_kernel_calling_blas_runs_after_the_set_up_left_scipy_linalg_out(tmp_path):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import gc
 import importlib.util
+import os
 import sys
 import threading
 from types import ModuleType
@@ -120,6 +121,12 @@ def _set_up() -> ModuleType:
     name stands for an empty module when scipy is installed, and it is taken away at
     once, so a kernel that does call BLAS imports the real one (numba does, when it
     compiles or first runs such a kernel)."""
+    # OpenMP's threads (numba's parallel loops) wait for work asleep, not spinning: spun,
+    # they kept a core busy between a match's parallel loops (16 % of a one-shot match's
+    # CPU, 0.4 s), the core its serial parts, the scratch pool's thread and a host's other
+    # processes need; a loop's start then waits for a wake-up (under 0.1 ms, where a loaded
+    # host kept spinning threads waiting milliseconds). A caller's own setting wins.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     import numba  # deferred: the point of this module (numba's import is a fixed cost)
     from numba.core import event  # deferred: numba's, imported just above
     from numba.core.registry import cpu_target  # deferred: numba's, imported just above
