@@ -182,3 +182,26 @@ def test_the_default_match_loads_few_kernels():
     assert got["compiled"] == 0
     assert 10 <= got["loaded"] <= MAX_KERNELS, got
     assert got["cache_loads"] >= got["loaded"]
+
+
+def test_slic_after_its_background_warm_up_equals_slic_without():
+    """SLIC's warm-up has OpenCV fill its CIELAB tables in a thread at a match's start;
+    slic waits for it, and its labels are those of a process that never warmed up."""
+    code = """
+        import hashlib, json, sys, threading
+        import numpy as np
+        from fusionstereo.plugin.registry import get_registry
+        seg = get_registry().create("segmenter", "slic", {"n_segments": 40})
+        if WARM:
+            seg.warm_up()
+        rng = np.random.default_rng(3)
+        image = np.kron(rng.random((6, 8, 3)), np.ones((8, 8, 1))).astype(np.float32)
+        labels = seg.segment(image).labels
+        print(json.dumps({"sha": hashlib.sha1(labels.tobytes()).hexdigest(),
+                          "n": int(labels.max()) + 1,
+                          "threads": sorted(t.name for t in threading.enumerate())}))
+    """
+    warm = run_python(code.replace("WARM", "True"))
+    cold = run_python(code.replace("WARM", "False"))
+    assert warm["sha"] == cold["sha"] and 30 <= warm["n"] <= 60, (warm["n"], cold["n"])
+    assert "fusionstereo-lab" not in warm["threads"]          # done before slic converted

@@ -321,6 +321,12 @@ class Pipeline:
         pair.validate()
         buffers.begin_match()
         self.reserve(pair)
+        for stage in (self.segmenter, *self.costs.values(), self.fuser, self.selector,
+                      *self.refiners):
+            # what a stage sets up once a process, started in the background (``warm_up``)
+            warm_up = getattr(stage, "warm_up", None)
+            if warm_up is not None:
+                warm_up()
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
 

@@ -6,7 +6,7 @@ import numpy as np
 from fusionstereo import N_SEGMENTS, Param, Segmenter, hookimpl
 
 from . import felzenszwalb
-from .slic import slic
+from .slic import prepare_lab, slic
 
 
 def _rgb(image):
@@ -29,6 +29,11 @@ class SLIC(Segmenter):
         "sigma": Param(float, 0.0, "Gaussian pre-smoothing in pixels", min=0.0),
         "backend": Param(str, "numba", "'numba' (ours) or 'skimage'", choices=("numba", "skimage")),
     }
+
+    def warm_up(self):
+        """Done ahead of a match, in the background: OpenCV's CIELAB tables (slic.py)."""
+        if self.backend == "numba":
+            prepare_lab()
 
     def _run(self, image, n):
         if self.backend == "numba":

@@ -4,10 +4,27 @@ k-means in (L, a, b, x, y) restricted to a 2S x 2S window around each centre, S 
 step, distance sqrt(dc^2 + (ds / S)^2 m^2); then small disconnected fragments are merged
 into a neighbour, as in the authors' implementation.
 """
+import threading
+
 import cv2
 import numpy as np
 
 from fusionstereo.matching.jit import load_numba, njit, prange
+
+_LAB_TABLES: list[threading.Thread] = []      # the thread that had OpenCV fill them
+_LAB_LOCK = threading.Lock()
+
+
+def prepare_lab() -> None:
+    """Have OpenCV fill its CIELAB tables in a thread of its own, once a process: its first
+    conversion does (0.05 to 0.09 s, the GIL let go), where a match's start leaves a core
+    idle. OpenCV fills them unguarded, so ``slic`` waits for that thread before it converts."""
+    with _LAB_LOCK:
+        if not _LAB_TABLES:
+            thread = threading.Thread(target=cv2.cvtColor, name="fusionstereo-lab", daemon=True,
+                                      args=(np.zeros((1, 1, 3), np.float32), cv2.COLOR_RGB2Lab))
+            thread.start()
+            _LAB_TABLES.append(thread)
 
 
 @njit(cache=True, nogil=True)
@@ -195,6 +212,8 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
     rgb = np.ascontiguousarray(rgb, np.float32)
     if sigma > 0:
         rgb = cv2.GaussianBlur(rgb, (0, 0), sigma)
+    for thread in _LAB_TABLES:                      # prepare_lab's, if it ran: done first
+        thread.join()
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab)       # float32; float64 wherever computed on
     H, W = lab.shape[:2]
     step = max(1.0, np.sqrt(H * W / max(1, n_segments)))
