@@ -157,8 +157,9 @@ def test_a_kernel_calling_blas_runs_after_the_set_up_left_scipy_linalg_out(tmp_p
 
 
 # the kernels the default's match loads in a new process (numba's dispatchers holding code
-# from its cache): each costs a new process 10 to 50 ms, and numba's set-up once. 23 for
-# census + zncc + gradient-sad fused by fusion-learned, SGM and the five refiners
+# from its cache): each costs a new process 5 to 35 ms, by its code's size, and numba's
+# set-up once. 23 for census + zncc + gradient-sad fused by fusion-learned, SGM and the
+# five refiners, one signature each (one cache entry read per kernel)
 MAX_KERNELS = 23
 
 
@@ -181,7 +182,7 @@ def test_the_default_match_loads_few_kernels():
         got = run_python(code)
     assert got["compiled"] == 0
     assert 10 <= got["loaded"] <= MAX_KERNELS, got
-    assert got["cache_loads"] >= got["loaded"]
+    assert got["cache_loads"] == got["loaded"], got
 
 
 def test_slic_after_its_background_warm_up_equals_slic_without():
