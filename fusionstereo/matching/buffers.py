@@ -157,17 +157,19 @@ def reserve(volumes) -> threading.Thread | None:
 
     def make():
         for n in need:
+            block = None
             try:
                 block = np.frombuffer(_anonymous(n, populate=True), np.uint8)
-            except (OSError, ValueError):   # no memory for it now: the request makes its own
-                block = None
-            with _lock:
-                if block is not None:
-                    _pool.append(block)
-                    _match.append(match)
-                    _counts["allocated"] += 1
-                _pending[n] -= 1
-                _lock.notify_all()
+            except Exception:     # no room now, or any failure: the request makes its own
+                pass
+            finally:        # never left pending: a request waits for it
+                with _lock:
+                    if block is not None:
+                        _pool.append(block)
+                        _match.append(match)
+                        _counts["allocated"] += 1
+                    _pending[n] -= 1
+                    _lock.notify_all()
             del block
 
     thread = threading.Thread(target=make, name="fusionstereo-reserve", daemon=True)
