@@ -139,15 +139,14 @@ class Registry:
         only = os.environ.get("FUSIONSTEREO_PLUGINS")
         allowed = {s.strip() for s in only.split(",") if s.strip()} if only else None
         # a distribution's name and version parse its whole METADATA file on every read
-        # (one parse per entry point, most of the registry's start-up): once each
+        # (two parses per entry point, most of the registry's start-up): once a distribution
         origins: dict[int, tuple[str, str]] = {}
         for ep in sorted(metadata.entry_points(group=GROUP), key=lambda e: e.name):
             if ep.dist is None:
                 dist, version = "unknown", "?"
             else:
                 if id(ep.dist) not in origins:
-                    meta = ep.dist.metadata
-                    origins[id(ep.dist)] = (meta["Name"], meta["Version"])
+                    origins[id(ep.dist)] = (ep.dist.name, ep.dist.version)
                 dist, version = origins[id(ep.dist)]
             if allowed is not None and dist not in allowed:
                 continue
