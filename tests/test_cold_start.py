@@ -2,6 +2,7 @@
 plotting, a match binds only the kernels of the stages it runs, and numba's deferred kernels
 compute what numba's own would. Each check runs in a new process, where nothing is imported yet."""
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -52,7 +53,8 @@ def test_a_match_binds_only_the_kernels_of_its_stages():
         print(json.dumps({"median": float(np.nanmedian(d[:, 10:50])),
                           "pending": sorted(jit._PENDING),
                           "heavy": [m for m in ("statsmodels", "pandas", "optuna", "matplotlib",
-                                                "cma", "plyfile") if m in sys.modules]}))
+                                                "cma", "plyfile", "scipy.linalg")
+                                    if m in sys.modules]}))
     """)
     assert got["median"] == 3.0
     assert "fusionstereo_plugins.cost.nmi_kernels" in got["pending"]
@@ -103,9 +105,61 @@ def test_deferred_kernels_compute_what_numba_computes(tmp_path):
     assert got["dispatcher"] and got["callee"] and got["prange"] and got["parallel"]
 
 
+def test_numbas_set_up_freezes_its_objects_and_lets_openmp_threads_sleep():
+    """After load_numba: numba's objects are out of the collector's walks (frozen), its
+    parallel loops' threads wait asleep unless the caller chose otherwise, and the set-up
+    left scipy.linalg unimported."""
+    code = """
+        import gc, json, os, sys
+        from fusionstereo.matching import jit
+        before = gc.get_freeze_count()
+        jit.load_numba()
+        print(json.dumps({"frozen": gc.get_freeze_count() - before,
+                          "policy": os.environ.get("OMP_WAIT_POLICY"),
+                          "linalg": "scipy.linalg" in sys.modules}))
+    """
+    got = run_python(code)
+    assert got["frozen"] > 50_000 and got["policy"] == "PASSIVE" and not got["linalg"]
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
+                         text=True, env={**os.environ, "OMP_WAIT_POLICY": "ACTIVE"})
+    assert json.loads(out.stdout.strip().splitlines()[-1])["policy"] == "ACTIVE", out.stderr
+
+
+def test_a_kernel_calling_blas_runs_after_the_set_up_left_scipy_linalg_out(tmp_path):
+    """numba's set-up checks for BLAS by importing scipy.linalg.cython_blas, which the set-up
+    here answers without scipy.linalg: a kernel that calls np.dot and np.linalg.solve still
+    compiles and gives NumPy's answers, importing the real module itself."""
+    (tmp_path / "kern_blas.py").write_text(textwrap.dedent("""
+        import numpy as np
+        from fusionstereo.matching.jit import njit
+
+        @njit(cache=True)
+        def dot_solve(a, b, m, y):
+            return np.dot(a, b), np.linalg.solve(m, y)
+    """))
+    got = run_python("""
+        import json, sys
+        import numpy as np
+        import kern_blas
+        from fusionstereo.matching import jit
+        jit.load_numba()
+        before = "scipy.linalg" in sys.modules
+        a, b = np.arange(6.0).reshape(2, 3), np.array([1.0, -2.0, 0.5])
+        m, y = np.array([[2.0, 1.0], [1.0, 3.0]]), np.array([1.0, 2.0])
+        d, x = kern_blas.dot_solve(a, b, m, y)
+        print(json.dumps({"before": before, "dot": (d - a @ b).tolist(),
+                          "solve": (x - np.linalg.solve(m, y)).tolist(),
+                          "real": hasattr(sys.modules["scipy.linalg.cython_blas"], "__pyx_capi__")}))
+    """, cwd=tmp_path)
+    assert got["before"] is False
+    assert max(map(abs, got["dot"] + got["solve"])) < 1e-12
+    assert got["real"], got
+
+
 # the kernels the default's match loads in a new process (numba's dispatchers holding code
-# from its cache): each costs a new process 10 to 50 ms, and numba's set-up once. 23 for
-# census + zncc + gradient-sad fused by fusion-learned, SGM and the five refiners
+# from its cache): each costs a new process 5 to 35 ms, by its code's size, and numba's
+# set-up once. 23 for census + zncc + gradient-sad fused by fusion-learned, SGM and the
+# five refiners, one signature each (one cache entry read per kernel)
 MAX_KERNELS = 23
 
 
@@ -128,4 +182,27 @@ def test_the_default_match_loads_few_kernels():
         got = run_python(code)
     assert got["compiled"] == 0
     assert 10 <= got["loaded"] <= MAX_KERNELS, got
-    assert got["cache_loads"] >= got["loaded"]
+    assert got["cache_loads"] == got["loaded"], got
+
+
+def test_slic_after_its_background_warm_up_equals_slic_without():
+    """SLIC's warm-up has OpenCV fill its CIELAB tables in a thread at a match's start;
+    slic waits for it, and its labels are those of a process that never warmed up."""
+    code = """
+        import hashlib, json, sys, threading
+        import numpy as np
+        from fusionstereo.plugin.registry import get_registry
+        seg = get_registry().create("segmenter", "slic", {"n_segments": 40})
+        if WARM:
+            seg.warm_up()
+        rng = np.random.default_rng(3)
+        image = np.kron(rng.random((6, 8, 3)), np.ones((8, 8, 1))).astype(np.float32)
+        labels = seg.segment(image).labels
+        print(json.dumps({"sha": hashlib.sha1(labels.tobytes()).hexdigest(),
+                          "n": int(labels.max()) + 1,
+                          "threads": sorted(t.name for t in threading.enumerate())}))
+    """
+    warm = run_python(code.replace("WARM", "True"))
+    cold = run_python(code.replace("WARM", "False"))
+    assert warm["sha"] == cold["sha"] and 30 <= warm["n"] <= 60, (warm["n"], cold["n"])
+    assert "fusionstereo-lab" not in warm["threads"]          # done before slic converted

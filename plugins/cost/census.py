@@ -73,6 +73,8 @@ class Census(TermCost):
     strictly increasing map of grey levels (it only sees their order).
     """
 
+    volumes = staticmethod(kernels.volumes)
+
     name = "census"
     summary = "census transform + Hamming distance, 1 - h/bits; order-based (monotonic-invariant)"
     invariances = frozenset({"bias", "gain", "gamma", "monotonic"})
@@ -100,7 +102,8 @@ class Census(TermCost):
     def score(self, left, right, disparities, support):
         # the fused kernel; terms and finish are the reference it is tested against
         return kernels.score(kernels.hamming_scores, self.features(left), self.features(right),
-                             disparities, support, left.shape[:2], float(self.bits))
+                             disparities, support, left.shape[:2], float(self.bits),
+                             rows=kernels.hamming_scores3)
 
     def finish(self, sums, n):
         return 1.0 - sums[0] / n / self.bits
@@ -125,6 +128,8 @@ class Rank(TermCost):
 
     Similarity 1 - mean |rank_L - rank_R| / (window pixels - 1). Monotonic-invariant.
     """
+
+    volumes = staticmethod(kernels.volumes)
 
     name = "rank"
     summary = "rank transform + absolute difference; order-based (monotonic-invariant)"
