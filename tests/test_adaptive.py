@@ -1,6 +1,7 @@
 """Adaptive and sequential experiments: Montgomery's steepest-ascent example, the blocked
 CCD, optuna's samplers replayed, an adaptive study killed and resumed, the time limit, and
 the confirmation of every optimum."""
+import dataclasses
 import json
 from pathlib import Path
 
@@ -236,3 +237,68 @@ def test_optuna_tries_the_enqueued_settings_first_and_checks_them():
     bad = reg.create("design", "optuna", {"enqueue": [{"w": 2.0, "c": "b"}]}, "design")
     with pytest.raises(Exception, match=r"enqueue\[0\].w = 2.0 is outside"):
         bad.search(fs, {"e": {"goal": "minimize"}})
+    # an integer factor (the study marks one that binds an int parameter) takes integers only,
+    # and true is no number
+    r = dataclasses.replace(make_factor("r", {"low": 1, "high": 3}), integer=True)
+    for point, message in [({"r": 1.5}, "expected an integer"), ({"r": True}, "is outside")]:
+        d = reg.create("design", "optuna", {"enqueue": [point]}, "design")
+        with pytest.raises(Exception, match=message):
+            d.search([r], {"e": {"goal": "minimize"}})
+    d = reg.create("design", "optuna", {"enqueue": [{"r": 2.0}]}, "design")
+    assert d.search([r], {"e": {"goal": "minimize"}}).ask()[0].settings == {"r": 2.0}
+
+
+def test_default_tuning_study_tunes_the_shipped_default(registry, shared_scenes, shift_pair):
+    """studies/default-optuna-tuning.toml takes the default pipeline as it is, and its
+    trial 1 sets every factor to the value the shipped default runs with: the same map."""
+    from fusionstereo import fuzzy
+    from fusionstereo.fuzzy.adjust import LETTERS
+    from fusionstereo.matching.api import default_pipeline, make_matcher
+    from fusionstereo.matching.pipeline import SUPPORT_PARAMS
+    from fusionstereo.study.schema import read_study
+    study = read_study(Path(__file__).resolve().parents[1] / "studies" / "default-optuna-tuning.toml",
+                       registry)
+    default = default_pipeline(registry)
+    assert study.method["params"] == default
+    (exp,) = study.experiments
+    trial1 = exp.design.enqueue[0]
+    described = registry.get("matcher", "fusion").describe(default, registry)
+    params = default
+    for name, b in exp.bindings.items():
+        stage = b.keys[0]
+        if stage == "support":
+            shipped = default["support"].get(b.keys[1], SUPPORT_PARAMS[b.keys[1]].default)
+        elif b.keys[1] == "mf":      # a number of the default fuser's rule base
+            variable, term, letter = b.keys[2:]
+            system = fuzzy.load(described[stage]["rulebase"], registry=registry)
+            t = next(t for v in system.inputs + system.outputs if v.name == variable
+                     for t in v.terms if t.name == term)
+            shipped = t.params[LETTERS[t.kind].index(letter)]
+        else:
+            shipped = described[stage][b.keys[1]]
+        assert trial1[name] == pytest.approx(shipped, abs=1e-12), name
+        params = b.apply(params, trial1[name])
+    assert params != default          # every factor set explicitly, ...
+    got = make_matcher(overrides=params, registry=registry).match(shift_pair)
+    want = make_matcher(registry=registry).match(shift_pair)
+    np.testing.assert_array_equal(got.values, want.values)     # ... and the default's map
+
+
+def test_optimisation_history_counts_trials_in_whole_numbers(tmp_path, monkeypatch):
+    from fusionstereo.stats import plots
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path, crop=False: figures.append(fig) or path)
+    history = pd.DataFrame({"trial": np.arange(1, 17), "error": np.linspace(18.0, 16.0, 16)})
+    plots.optimisation_history(history, ["error"], ["minimize"], tmp_path / "h.png")
+    ticks = figures[0].axes[0].get_xticks()
+    assert len(ticks) >= 3 and np.array_equal(ticks, np.round(ticks))
+
+
+def test_a_wrong_enqueued_setting_is_refused_before_anything_is_written(tmp_path, capsys):
+    design = dict(TUNED["design"], enqueue=[{"weight": 0.5, "segments": 60.5}])
+    path = write_study(tmp_path, HEAD, experiment=[dict(TUNED, design=design, budget={"trials": 2})])
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fusionstereo: error: {path}: experiment 'tuned'.design: ")
+    assert "enqueue[0].segments = 60.5" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()

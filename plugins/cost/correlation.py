@@ -37,6 +37,7 @@ def moment_terms(fl, fr, d, out):
 
 
 class _Moments(TermCost):
+    volumes = staticmethod(kernels.volumes)
     n_terms = 5
     row_reach = 0
     clip = True        # a correlation of equal windows can round to 1 + 1e-7
@@ -55,7 +56,8 @@ class _Moments(TermCost):
         fl, fr = self.features(left)[0], self.features(right)[0]
         l64 = fl.astype(np.float64)    # L^2 in float32 would lose a small window's variance
         return kernels.score(kernels.moment_scores, fl, fr, disparities, support, left.shape[:2],
-                             self.zero_mean, fixed=np.stack([l64, l64 * l64]))
+                             self.zero_mean, fixed=np.stack([l64, l64 * l64]),
+                             rows=kernels.moment_scores3)
 
 
 class NCC(_Moments):
