@@ -163,8 +163,9 @@ def test_processes_and_dask_give_the_serial_numbers(finished, tmp_path):
         pd.testing.assert_series_equal(serial["bad1"], other["bad1"])
 
 
-def test_a_new_installation_is_told_that_its_first_runs_compile_the_kernels(tmp_path):
+def test_a_new_installation_is_told_that_its_first_runs_compile_the_kernels(tmp_path, monkeypatch):
     from fusionstereo.study.runner import kernels_compiled
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)    # the package folders' own cache
     a, b = tmp_path / "a", tmp_path / "b"
     (b / "cost" / "__pycache__").mkdir(parents=True)
     a.mkdir()
