@@ -29,7 +29,7 @@ _PUBLIC = {
     # the contracts of the plugin kinds
     "Cost": "kinds.cost", "TermCost": "kinds.cost", "INVARIANCES": "kinds.cost",
     "Segmenter": "kinds.segmenter", "N_SEGMENTS": "kinds.segmenter",
-    "Fuser": "kinds.fuser", "FuseContext": "matching.types", "Selector": "kinds.selector",
+    "Equaliser": "kinds.equaliser", "Fuser": "kinds.fuser", "FuseContext": "matching.types", "Selector": "kinds.selector",
     "Refiner": "kinds.refiner", "RefineContext": "matching.types",
     "Matcher": "kinds.matcher", "Dataset": "kinds.dataset",
     "Condition": "kinds.condition", "ConditionContext": "matching.types",

@@ -28,6 +28,7 @@ DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-learned"}
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},
+    "equaliser": {"plugin": "defocus"},
     "costs": {"census": {}, "zncc": {}, "gradient-sad": {}},
     "fuser": DEFAULT_FUSER,
     "selector": {"plugin": "sgm", "uniqueness": 25.0},
@@ -115,7 +116,7 @@ class Fusion(Matcher):
     parameters = {
         key: Param(list if key == "refiners" else dict, copy.deepcopy(DEFAULT_PIPELINE.get(key)),
                    f"pipeline {key} (docs/study-files.md)", nullable=True)
-        for key in ("support", "segmenter", "costs", "fuser", "selector", "refiners")
+        for key in ("support", "segmenter", "equaliser", "costs", "fuser", "selector", "refiners")
     }
     parameters["confidence"] = Param(dict, None, "how the per-pixel confidence is combined: "
                                      "{rulebase = NAME, mf = ..., enabled = true} "
@@ -134,7 +135,7 @@ class Fusion(Matcher):
         spec = validate_pipeline(config, registry or get_registry(), "pipeline")
         used = {("cost", name) for name, _ in spec["costs"].values()}
         used |= {("refiner", name) for name, _ in spec["refiners"]}
-        for kind in ("segmenter", "fuser", "selector"):
+        for kind in ("segmenter", "equaliser", "fuser", "selector"):
             if spec[kind] is not None:
                 used.add((kind, spec[kind][0]))
         return used
@@ -148,7 +149,7 @@ class Fusion(Matcher):
     @staticmethod
     def shared_work(params) -> dict:
         """What decides the segmentation and the scores: runs that agree on it share them."""
-        return {k: params.get(k) for k in ("support", "segmenter", "costs")}
+        return {k: params.get(k) for k in ("support", "segmenter", "equaliser", "costs")}
 
     @staticmethod
     def default_pipeline() -> dict:

@@ -4,6 +4,7 @@ A pipeline is described by a table (the ``[pipeline]`` table of a study or confi
 
     support   = { mode = "segments" | "pixels", radius = 4, bounded = true, min_overlap = 0.5 }
     segmenter = { plugin = "...", ...parameters }          # optional in pixel mode
+    equaliser = { plugin = "...", ... }                      # optional: the views the costs see
     costs     = { name = { plugin = "...", ...parameters } } # plugin defaults to the name
     fuser     = { plugin = "...", ... }                      # optional: each cost its own input
     selector  = { plugin = "...", ... }                      # default: argmax
@@ -38,7 +39,7 @@ SUPPORT_PARAMS = {
     "min_overlap": Param(float, 0.5, "least fraction of a region inside the right image for "
                          "its score to be defined", min=0.0, max=1.0),
 }
-KEYS = ("support", "segmenter", "costs", "fuser", "selector", "refiners")
+KEYS = ("support", "segmenter", "equaliser", "costs", "fuser", "selector", "refiners")
 # keys a table may hold beside the stages, not filled in from the default (an absent one
 # takes its own defaults): the confidence's rule base (docs/confidence.md)
 OPTIONS = ("confidence",)
@@ -71,6 +72,7 @@ def describe(spec: dict) -> dict:
         return None if named is None else {"plugin": named[0], **named[1]}
 
     out = {"support": dict(spec["support"]), "segmenter": table(spec["segmenter"]),
+           "equaliser": table(spec["equaliser"]),
            "costs": {label: table(named) for label, named in spec["costs"].items()},
            "fuser": table(spec["fuser"]), "selector": table(spec["selector"]),
            "refiners": [table(named) for named in spec["refiners"]]}
@@ -103,6 +105,8 @@ def validate_pipeline(config: dict, registry: Registry, where: str = "pipeline")
     out["segmenter"] = None if seg is None else stage("segmenter", seg, f"{where}.segmenter")
     if out["support"]["mode"] == "segments" and out["segmenter"] is None:
         raise ParameterError(f"{where}: support mode 'segments' needs a segmenter")
+    eq = config.get("equaliser")
+    out["equaliser"] = None if eq is None else stage("equaliser", eq, f"{where}.equaliser")
     costs = config.get("costs")
     if not isinstance(costs, dict) or not costs:
         raise ParameterError(f"{where}.costs: expected a table of one or more costs")
@@ -182,6 +186,7 @@ class Pipeline:
 
         self.support = spec["support"]
         self.segmenter = None if spec["segmenter"] is None else build("segmenter", spec["segmenter"])
+        self.equaliser = None if spec["equaliser"] is None else build("equaliser", spec["equaliser"])
         self.costs = {label: build("cost", named) for label, named in spec["costs"].items()}
         self.fuser = None if spec["fuser"] is None else build("fuser", spec["fuser"])
         self.selector = build("selector", spec["selector"])
@@ -192,6 +197,14 @@ class Pipeline:
         return describe(self.spec)
 
     # -- stages -----------------------------------------------------------------------
+    def equalise(self, pair: StereoPair) -> StereoPair:
+        """The pair the costs score: the equaliser's views where it changes them, else
+        ``pair`` itself (so its key, and the scores cached under it, stay the same)."""
+        views = None if self.equaliser is None else self.equaliser.equalise(pair.left, pair.right)
+        if views is None:
+            return pair
+        return StereoPair(*views, pair.disparities, name=pair.name)
+
     def segment(self, image: np.ndarray):
         if self.segmenter is None:
             return None
@@ -276,7 +289,8 @@ class Pipeline:
     def margin(self, support: Support) -> int:
         return int(support.radius) + max(int(getattr(c, "row_reach", 0) or 0) for c in self.costs.values())
 
-    def strips(self, pair: StereoPair, support: Support, rows: int, timings: dict):
+    def strips(self, pair: StereoPair, support: Support, rows: int, timings: dict,
+               seen: StereoPair | None = None):
         """(y0, y1, fused inputs of rows y0..y1) over the pair: each strip scored on its rows
         and ``margin`` more above and below, so that it equals the whole pair's scores. The
         time spent scoring and fusing is added to ``timings``.
@@ -284,11 +298,13 @@ class Pipeline:
         Every strip has the same size: ``rows`` rows (the last one overlaps the one before
         it rather than being shorter), scored on ``rows + 2 margin`` rows (moved inward at
         the top and the bottom of the pair, where the margin would leave it), so that one
-        strip's volumes serve all the others and the next match's strips too."""
+        strip's volumes serve all the others and the next match's strips too. ``seen``: the pair the costs score
+        (``equalise``), when it is not ``pair``."""
         H = pair.shape[0]
         m = self.margin(support)
         span = min(H, rows + 2 * m)
         whole = (pair.left, pair.right)     # one object for all strips: fusers key on it
+        seen = pair if seen is None else seen
         for y0 in range(0, H, rows):
             t0 = time.perf_counter()
             y0 = min(y0, max(0, H - rows))
@@ -300,7 +316,7 @@ class Pipeline:
                           min_overlap=support.min_overlap,
                           segmentation=None if seg is None else Segmentation(
                               np.ascontiguousarray(seg.labels[a:b]), seg.n))
-            scores = {label: c.score(pair.left[a:b], pair.right[a:b], pair.disparities, sub)
+            scores = {label: c.score(seen.left[a:b], seen.right[a:b], pair.disparities, sub)
                       for label, c in self.costs.items()}
             # views, not copies: each disparity's rows stay one contiguous block, which the
             # fusers read as it is
@@ -341,14 +357,17 @@ class Pipeline:
         support = Support(segmentation=seg, **self.support)
         ds = np.arange(pair.disparities[0], pair.disparities[1] + 1)
         rows = self.strip_rows(pair, support)
-        eight = self.costs8(pair, support)
+        seen = self.equalise(pair)
+        if self.equaliser is not None:
+            lap("equalise")
+        eight = self.costs8(seen, support)
         if eight is not None:
             scores, inputs = {}, {}
             lap("score")
             best, extras = self.selector.select_costs(*eight, ds)
             del eight
         elif rows is None:
-            scores = self.score(pair, support)
+            scores = self.score(seen, support)
             lap("score")
             inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support))
             lap("fuse")
@@ -356,7 +375,7 @@ class Pipeline:
         else:
             # scores, fused inputs and the selector's own input, strip by strip
             scores, inputs, inner = {}, {}, {}
-            best, extras = self.selector.select_strips(self.strips(pair, support, rows, inner),
+            best, extras = self.selector.select_strips(self.strips(pair, support, rows, inner, seen),
                                                        ds, pair.shape)
             extras["strip_rows"] = rows
         disp = (best[seg.labels] if support.mode == "segments" else best).astype(np.float32)

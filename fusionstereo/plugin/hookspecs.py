@@ -10,6 +10,11 @@ hookspec = pluggy.HookspecMarker("fusionstereo")
 
 
 @hookspec
+def register_equalisers(register):
+    """Register equalisers: make the views the costs see alike where the pair's views differ."""
+
+
+@hookspec
 def register_costs(register):
     """Register matching costs: similarity in [0, 1] per (support region, disparity)."""
 

@@ -33,6 +33,7 @@ GROUP = "fusionstereo"
 
 # kind -> hook name; the order is the order `fusionstereo plugins` lists them in.
 KINDS = {
+    "equaliser": "register_equalisers",
     "cost": "register_costs",
     "segmenter": "register_segmenters",
     "rulebase": "register_rulebases",

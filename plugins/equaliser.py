@@ -1,0 +1,119 @@
+"""Built-in equalisers: make the views the costs see alike where the pair's views differ.
+
+``defocus`` blurs the sharper view of a pair to the blurrier one's detail, as the stereo
+literature does for defocus before matching: every cost then compares two views of the same
+blur instead of a sharp one with a blurred one. The blur is an anisotropic Gaussian whose
+variance along the rows, the columns and both diagonals is the one that brings the sharper
+view's ratios of fine to mid detail (``confidence.detail_ratios``) down to the blurrier
+view's, found on a sample of rows; so a Gaussian point spread and a motion streak (a blur
+along one direction) are both matched. A pair whose ``blur`` confidence reads below
+``below`` is handed back as it is.
+"""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from fusionstereo import Equaliser, Param, grey, hookimpl
+
+from .fuser.confidence import DETAIL_MARGIN, detail_ratios, view_confidence
+
+# variances (pixels^2) along a direction at which the sharper view's detail ratios are read
+# when the blur is estimated; read between them linearly, beyond the last not at all
+VARIANCES = np.array([0.0, 0.5, 1.0, 2.0, 3.0, 4.5, 6.5, 9.0, 12.5])
+# the unit directions of detail_ratios' derivative filters: rows, columns, both diagonals
+# (image coordinates, x along a row and y down the columns)
+UNITS = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0], [-1.0, 1.0]]) / np.array(
+    [[1.0], [1.0], [np.sqrt(2)], [np.sqrt(2)]])
+
+
+def gaussian_kernel(cov: np.ndarray) -> np.ndarray:
+    """The anisotropic Gaussian of covariance ``cov`` (2 x 2 over x, y; pixels^2) on an odd
+    square grid of three standard deviations each side, unit sum, float32."""
+    cov = np.asarray(cov, np.float64) + np.eye(2) * 1e-3
+    r = max(1, int(np.ceil(3 * np.sqrt(np.linalg.eigvalsh(cov).max()))))
+    y, x = np.mgrid[-r:r + 1, -r:r + 1].astype(np.float64)
+    inv = np.linalg.inv(cov)
+    k = np.exp(-0.5 * (inv[0, 0] * x * x + 2 * inv[0, 1] * x * y + inv[1, 1] * y * y))
+    return (k / k.sum()).astype(np.float32)
+
+
+def row_band(image: np.ndarray, share: float) -> np.ndarray:
+    """The middle ``share`` of the view's rows (at least ``4 DETAIL_MARGIN + 8``): where the
+    blur is checked and estimated, one band so that no derivative spans a seam."""
+    H = image.shape[0]
+    n = min(H, max(int(round(H * share)), 4 * DETAIL_MARGIN + 8))
+    top = (H - n) // 2
+    return image[top:top + n]
+
+
+def estimate_covariance(sharp: np.ndarray, blurred: np.ndarray) -> np.ndarray:
+    """The 2 x 2 covariance (x, y; pixels^2) of the Gaussian that, applied to ``sharp``,
+    brings its detail ratios along the four directions to ``blurred``'s. Per direction the
+    variance is read from the sharper view's ratios after isotropic Gaussians of the
+    ``VARIANCES`` (a ratio falls as the variance along that direction grows); the covariance
+    is then the least-squares fit of the four variances (along u: u' C u), kept positive
+    semi-definite."""
+    s = grey(sharp)
+    target = detail_ratios(blurred)
+    curve = []
+    for v in VARIANCES:
+        probe = s if v == 0 else cv2.GaussianBlur(s, (0, 0), float(np.sqrt(v)),
+                                                   borderType=cv2.BORDER_REFLECT)
+        curve.append(detail_ratios(probe))
+    curve = np.asarray(curve)                        # variances x directions, falling
+    per_direction = np.empty(len(UNITS))
+    for j in range(len(UNITS)):
+        c = curve[:, j]
+        if target[j] >= c[0]:
+            per_direction[j] = 0.0
+        elif target[j] <= c[-1]:
+            per_direction[j] = VARIANCES[-1]
+        else:
+            i = int(np.argmax(c <= target[j]))      # first variance whose ratio is below
+            t = (c[i - 1] - target[j]) / max(c[i - 1] - c[i], 1e-12)
+            per_direction[j] = VARIANCES[i - 1] + t * (VARIANCES[i] - VARIANCES[i - 1])
+    # u' C u = a ux^2 + 2 b ux uy + c uy^2, linear in (a, b, c)
+    A = np.stack([UNITS[:, 0] ** 2, 2 * UNITS[:, 0] * UNITS[:, 1], UNITS[:, 1] ** 2], axis=1)
+    a, off, c = np.linalg.lstsq(A, per_direction, rcond=None)[0]
+    w, V = np.linalg.eigh(np.array([[a, off], [off, c]]))
+    return (V * np.clip(w, 0.0, VARIANCES[-1])) @ V.T
+
+
+def blur(image: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    """``image`` under the Gaussian of covariance ``cov``: separable (OpenCV's GaussianBlur
+    along x and y) when its axes are the image's, else the whole kernel. Borders reflect."""
+    if abs(cov[0, 1]) <= 0.05 * np.sqrt(max(cov[0, 0] * cov[1, 1], 1e-12)):
+        sx, sy = (float(np.sqrt(max(v, 1e-6))) for v in (cov[0, 0], cov[1, 1]))
+        return cv2.GaussianBlur(image, (0, 0), sx, sigmaY=sy, borderType=cv2.BORDER_REFLECT)
+    return cv2.filter2D(image, -1, gaussian_kernel(cov), borderType=cv2.BORDER_REFLECT)
+
+
+class Defocus(Equaliser):
+    """Blurs the sharper view of a pair to the blurrier one's detail, per direction."""
+
+    name = "defocus"
+    summary = "blur the sharper view to the blurrier one's detail (Gaussian or motion blur)"
+    parameters = {
+        "below": Param(float, 0.2, "the pair's blur confidence (docs/conventions.md) under "
+                       "which the views are left as they are", min=0.0, max=1.0),
+        "rows": Param(float, 0.5, "share of the rows, the middle ones, that the blur is "
+                      "checked and estimated on", min=0.05, max=1.0),
+    }
+
+    def equalise(self, left, right):
+        bl, br = row_band(left, self.rows), row_band(right, self.rows)
+        if view_confidence("blur", bl, br) < self.below:
+            return None
+        # the sharper view: more fine detail over the four directions
+        swap = float(np.sum(detail_ratios(br))) > float(np.sum(detail_ratios(bl)))
+        (sharp, s), (blurred, b) = ((right, br), (left, bl)) if swap else ((left, bl), (right, br))
+        cov = estimate_covariance(s, b)
+        if np.trace(cov) < 1e-3:
+            return None
+        return (left, blur(sharp, cov)) if swap else (blur(sharp, cov), right)
+
+
+@hookimpl
+def register_equalisers(register):
+    register(Defocus)
