@@ -10,7 +10,8 @@ code first. Targets: the default at most 10 x (aim 5 x), the real-time preset 1.
 the paper-style pipeline (SLIC 800, ncc + nmi + gradient-sad, the fuzzy selector) 5 x, each
 cost in segment and pixel mode 1.5 x (nmi 3 x), each shipped fusion rule base's fuse step
 1.5 x the weighted sum's; also the segmenters beside scikit-image's and two threads against
-one. Figures go to benchmarks/results/bench_core.json.
+one, and the equaliser on a clean and a degraded pair. Figures go to
+benchmarks/results/bench_core.json.
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from record import figure, write
 
 from fusionstereo import FuseContext, fuzzy, get_registry
 from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.conditions import apply_named
 from fusionstereo.matching.pipeline import Pipeline
 from fusionstereo.matching.threads import n_threads, set_threads
 from fusionstereo.matching.types import StereoPair, Support
@@ -79,6 +81,19 @@ def fuzzy_fuser(b, reg, support, rulebase, inputs, repeats=None):
     print(f"{'fuse: ' + rulebase + ' / weighted sum':44s} {tf:8.3f} s {r:7.2f} x wsum "
           f"[{min(ratios):.2f}-{max(ratios):.2f}]  <= 1.5 x  {'MET' if met else 'MISSED'} "
           f"(weighted sum of {', '.join(c.name for c in costs)} {tw * 1000:.0f} ms)")
+
+
+def equaliser_rows(b, reg, pair) -> None:
+    """The default's equaliser (``defocus``) on Motorcycle: a clean pair (the check alone, on
+    half the rows), under blur-2 (the blur estimated and the sharper view blurred) and under
+    noise-8 (the check alone), each x SGBM on the repeat's clean pair."""
+    eq = reg.create("equaliser", "defocus")
+    r, s, _ = b.ratio(lambda p: eq.equalise(p.left, p.right))
+    b.line("equaliser defocus, a clean pair", r, s)
+    for cond in ("blur-2", "noise-8"):
+        deg = apply_named(pair, cond, reg)
+        r, s, _ = b.ratio(lambda p, d=deg: eq.equalise(d.left, d.right))
+        b.line(f"equaliser defocus, {cond}", r, s)
 
 
 class Bench:
@@ -153,6 +168,7 @@ def main() -> int:
     r, s, res = b.ratio(lambda p: Pipeline(realtime, cache=StageCache(enabled=False)).run(p))
     b.line("real-time preset (fusion:realtime)", r, s, 1.5, 1)
     print("  stages: " + ", ".join(f"{k} {1000 * v:.0f} ms" for k, v in res.timings.items()))
+    equaliser_rows(b, reg, pair)
 
     print()
     seg800 = reg.create("segmenter", "slic", {"n_segments": 800}).segment(pair.left)

@@ -6,8 +6,10 @@ blur instead of a sharp one with a blurred one. The blur is an anisotropic Gauss
 variance along the rows, the columns and both diagonals is the one that brings the sharper
 view's ratios of fine to mid detail (``confidence.detail_ratios``) down to the blurrier
 view's, found on a sample of rows; so a Gaussian point spread and a motion streak (a blur
-along one direction) are both matched. A pair whose ``blur`` confidence reads below
-``below`` is handed back as it is.
+along one direction) are both matched. A pair whose ``blur`` confidence reads at most
+``below`` (0.2, where the fuser's blur High begins to rise; the paper's exposure and
+illumination changes, noise and JPEG read at most 0.14 on the tuning scenes) is handed back
+as it is, after a check of about 5 ms on Motorcycle.
 """
 from __future__ import annotations
 
@@ -53,7 +55,9 @@ def estimate_covariance(sharp: np.ndarray, blurred: np.ndarray) -> np.ndarray:
     variance is read from the sharper view's ratios after isotropic Gaussians of the
     ``VARIANCES`` (a ratio falls as the variance along that direction grows); the covariance
     is then the least-squares fit of the four variances (along u: u' C u), kept positive
-    semi-definite."""
+    semi-definite. Exact for a round Gaussian (within 10 % for sigma 1 to 2); a blur along
+    one direction is found along it but under-read (about half its variance), since the
+    isotropic probe also takes detail across it."""
     s = grey(sharp)
     target = detail_ratios(blurred)
     curve = []
@@ -95,15 +99,15 @@ class Defocus(Equaliser):
     name = "defocus"
     summary = "blur the sharper view to the blurrier one's detail (Gaussian or motion blur)"
     parameters = {
-        "below": Param(float, 0.2, "the pair's blur confidence (docs/conventions.md) under "
-                       "which the views are left as they are", min=0.0, max=1.0),
+        "below": Param(float, 0.2, "the pair's blur confidence (docs/conventions.md) up to "
+                       "which the views are left as they are (1: always)", min=0.0, max=1.0),
         "rows": Param(float, 0.5, "share of the rows, the middle ones, that the blur is "
                       "checked and estimated on", min=0.05, max=1.0),
     }
 
     def equalise(self, left, right):
         bl, br = row_band(left, self.rows), row_band(right, self.rows)
-        if view_confidence("blur", bl, br) < self.below:
+        if view_confidence("blur", bl, br) <= self.below:
             return None
         # the sharper view: more fine detail over the four directions
         swap = float(np.sum(detail_ratios(br))) > float(np.sum(detail_ratios(bl)))

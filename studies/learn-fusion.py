@@ -9,8 +9,9 @@ the cost's term and how the two views differ, so that each corner has its own we
 rule weights of that corner's rules. The corners, while the pair's ``blocking`` (one view
 shows JPEG's blocks) is Low: noise Low and blur Low (clean), noise High and blur Low (noisy),
 blur High (blurred: a blurred view also reads as less noisy, so noise does not split it);
-and one corner where blocking is High (JPEG's blocks also read as noise: blocking alone tells
-them apart). This recipe learns the weights from ground truth on the tuning data only:
+and two where blocking is High (JPEG's blocks also read as noise: blocking tells them
+apart), split by blur (a blurred pair's views reach the costs equalised by the default's
+``defocus``, JPEG's alone do not). This recipe learns the weights from ground truth on the tuning data only:
 Motorcycle and the four shared Middlebury scenes (never the held-out seeds), after the whole
 pipeline (SGM and the refiners): per corner, every point of a mixture design over census,
 zncc and gradient-sad (``mixture``: each cost alone, rated and as it is, census's halves
@@ -22,11 +23,12 @@ single-cost pipeline of the cell (a cost as it is: the points of one cost, not r
 the points within 0.5 point in every cell the one of lowest mean bad1, else the one of lowest
 worst regret (rule weights: the point over its largest weight). The corners' cells, on each
 of the five scenes: paper-six's 11-20 (clean); noise-8 (noisy, and on 12 synthetic tuning
-scenes, seeds 1 to 12); blur-2 and motion-9 (blurred: blur reads 0.55 to 0.71 on them, at
-most 0.14 on every other tuning cell); jpeg-15 and blur-jpeg (blocking High).
+scenes, seeds 1 to 12); blur-2 and motion-9 (blurred: blur reads 0.55 to 0.71 on them,
+0.40 to 0.47 on blur-jpeg, at most 0.14 on every other tuning cell); jpeg-15 (blocking
+High, blur Low) and blur-jpeg (blocking High, blur mostly High).
 NMI is left out: alone at the default's 3 x 3 windows it is 66 to 76 % bad1 on the degraded
 Motorcycle cells (the best single cost 17 to 42 %), and its histograms are the slowest cost.
-About 10 minutes on two cores (loaded by other work), 0.75 GB.
+About 10 minutes on two cores (loaded by other work), 1.2 GB.
 """
 from __future__ import annotations
 
@@ -52,9 +54,10 @@ COSTS = ["census", "zncc", "gradient-sad"]
 CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
            "noisy": "noise is High and blur is Low and blocking is Low",
            "blurred": "blur is High and blocking is Low",
-           "blocking": "blocking is High"}
+           "blocking": "blur is Low and blocking is High",
+           "blurred-blocking": "blur is High and blocking is High"}
 GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motion-9"],
-          "blocking": ["jpeg-15", "blur-jpeg"]}
+          "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
 # seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
 # best single cost changes from scene to scene between census and gradient-sad

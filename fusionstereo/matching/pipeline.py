@@ -1,19 +1,18 @@
-"""One match: condition -> segment -> score (each cost) -> fuse -> select -> refine.
+"""One match: condition -> segment -> equalise -> score (each cost) -> fuse -> select -> refine.
 
 A pipeline is described by a table (the ``[pipeline]`` table of a study or config file)::
 
     support   = { mode = "segments" | "pixels", radius = 4, bounded = true, min_overlap = 0.5 }
     segmenter = { plugin = "...", ...parameters }          # optional in pixel mode
-    equaliser = { plugin = "...", ... }                      # optional: the views the costs see
+    equaliser = { plugin = "...", ... }                    # optional: the views the costs see
     costs     = { name = { plugin = "...", ...parameters } } # plugin defaults to the name
     fuser     = { plugin = "...", ... }                      # optional: each cost its own input
     selector  = { plugin = "...", ... }                      # default: argmax
     refiners  = [ { plugin = "...", ... }, ... ]             # applied in order
 
 ``Pipeline`` takes such a table whole (an absent stage is no stage); what a user writes is
-first laid over the default stage by stage by :func:`compose`. Segmentations and scores go
-through the stage cache (keyed by plugin, parameters and inputs), so pipelines that differ
-only after scoring reuse them.
+first laid over the default stage by stage by :func:`compose`. Segmentations and scores are
+cached by plugin, parameters and inputs, so pipelines that differ only after scoring reuse them.
 """
 from __future__ import annotations
 
