@@ -22,8 +22,9 @@ from fusionstereo.matching.pipeline import Pipeline, describe, validate_pipeline
 # Wider windows before SGM fatten edges. Mean bad1 over Motorcycle and the shared scenes under
 # paper-six (benchmarks/robustness.py): 14.66 % with the plain mean of the three costs (the
 # preset ``mean``), 14.51 % with census and zncc rated by fusion-rated (the former default,
-# benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 34.82 % against 38.48
-# and 41.67 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md).
+# benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 27.03 % against 29.57
+# and 32.34 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md), where a blurrier
+# view's pair reaches the costs equalised (defocus: the sharper view blurred to match).
 DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-learned"}
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},

@@ -188,20 +188,27 @@ def figures(rulebase: Path, folder: Path) -> None:
     # the surfaces hold the inputs they do not draw at their ranges' middles: blocking's
     # drawn over [0, 0.2] holds it at 0.1, Low, so that they show the other corners; over
     # census and noise, blur's over [0, 0.3] holds it at 0.15, Low (clean to noisy), and over
-    # census and blur, noise is held at 0.5, High (noisy to blurred)
+    # census and blur, noise is held at 0.5, High (noisy to blurred); every distinct:COST,
+    # drawn over [0.9, 1], at 0.95: the costs alike in distinctness, so no lean tells them apart
     for view, other, held in (("noise", "blur", (0.0, 0.3)), ("blur", "noise", (0.0, 1.0))):
         shown = copy.deepcopy(system)
         shown.inputs[names.index("blocking")].range = (0.0, 0.2)
+        for v in shown.inputs:
+            if v.name.startswith("distinct:"):
+                v.range = (0.9, 1.0)
         shown.inputs[names.index(other)].range = held
         surface_figure(shown, folder / f"fusion-learned-census-{view}.png",
                        inputs=(names.index("census"), names.index(view)))
+    # and census against zncc in the blurred corner (noise and blur at 0.5, both High)
+    surface_figure(shown, folder / "fusion-learned-surface.png",
+                   inputs=(names.index("census"), names.index("zncc")))
     plt = pyplot()
     x = np.linspace(0, 1, 41)
     N, B = np.meshgrid(x, x)
     fig, axes = plt.subplots(1, len(COSTS), figsize=(3.4 * len(COSTS), 3.0), squeeze=False)
     im = None
     for ax, c in zip(axes[0], COSTS):   # a cost's rating from 0 to 1, the others held at 0
-        args = {n: np.zeros_like(N) for n in names}
+        args = {n: np.full_like(N, float(n.startswith("distinct:"))) for n in names}
         args["noise"], args["blur"] = N, B
         lo = system.evaluate_exact(*[args[n] for n in names])
         args[c] = np.ones_like(N)
