@@ -9,7 +9,7 @@ view's, found on a sample of rows; so a Gaussian point spread and a motion strea
 along one direction) are both matched. A pair whose ``blur`` confidence reads at most
 ``below`` (0.2, where the fuser's blur High begins to rise; the paper's exposure and
 illumination changes, noise and JPEG read at most 0.14 on the tuning scenes) is handed back
-as it is, after a check of about 5 ms on Motorcycle.
+as it is, after a check of about 8 ms on Motorcycle (0.07 x SGBM).
 """
 from __future__ import annotations
 
@@ -111,7 +111,7 @@ class Defocus(Equaliser):
             return None
         # the sharper view: more fine detail over the four directions
         swap = float(np.sum(detail_ratios(br))) > float(np.sum(detail_ratios(bl)))
-        (sharp, s), (blurred, b) = ((right, br), (left, bl)) if swap else ((left, bl), (right, br))
+        sharp, s, b = (right, br, bl) if swap else (left, bl, br)
         cov = estimate_covariance(s, b)
         if np.trace(cov) < 1e-3:
             return None

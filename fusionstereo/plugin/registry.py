@@ -33,9 +33,9 @@ GROUP = "fusionstereo"
 
 # kind -> hook name; the order is the order `fusionstereo plugins` lists them in.
 KINDS = {
-    "equaliser": "register_equalisers",
     "cost": "register_costs",
     "segmenter": "register_segmenters",
+    "equaliser": "register_equalisers",
     "rulebase": "register_rulebases",
     "fuser": "register_fusers",
     "selector": "register_selectors",
