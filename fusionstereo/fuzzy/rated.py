@@ -54,6 +54,7 @@ def unsupported(system: FuzzySystem, per_region: tuple[bool, ...]) -> str | None
         return "not a Sugeno system with wtaver or wtsum"
     if any(t.kind != "constant" for t in system.outputs[0].terms):
         return "its first output has terms that are not constants"
+    steep = {}          # each score term's steepness, found once, not once a rule
     for k, rule in enumerate(system.rules, 1):
         scores = [i for i, t in enumerate(rule.antecedent) if t and not per_region[i]]
         others = [i for i, t in enumerate(rule.antecedent) if t and per_region[i]]
@@ -66,7 +67,9 @@ def unsupported(system: FuzzySystem, per_region: tuple[bool, ...]) -> str | None
             term = system.inputs[i].terms[abs(rule.antecedent[i]) - 1]
             if term.kind not in PIECEWISE:
                 return f"rule {k}: a score term that is not piecewise linear"
-            if _steep(term, system.inputs[i].range):
+            if (i, id(term)) not in steep:
+                steep[i, id(term)] = _steep(term, system.inputs[i].range)
+            if steep[i, id(term)]:
                 return f"rule {k}: a score term that jumps, or nearly ({term.name})"
             if rule.hedge(i) != 1.0:
                 return f"rule {k}: a hedge on a score"
@@ -267,6 +270,7 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     base_a, base_b = np.zeros(R), np.zeros(R)
     at = {i: knots(system, i) for i in score_idx}
     per_score = {i: (k, np.zeros((R, k.size)), np.zeros((R, k.size))) for i, k in at.items()}
+    degrees = {}        # each score term's degrees at its input's knots, read once
     for r, (i, term), weight, value in rules:
         if value is None:
             continue
@@ -276,8 +280,10 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
             continue
         k, ta, tb = per_score[i]
         t, negated = term
-        mu = evaluate_mf(t.kind, t.params, k)
-        mu = 1.0 - mu if negated else mu
+        if (i, id(t), negated) not in degrees:
+            mu = evaluate_mf(t.kind, t.params, k)
+            degrees[i, id(t), negated] = 1.0 - mu if negated else mu
+        mu = degrees[i, id(t), negated]
         ta[r] += weight * (mu * value)
         tb[r] += weight * mu
     # each score input's sums as alpha + beta x + sum of gamma |x - knot| per reading (its

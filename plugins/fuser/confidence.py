@@ -74,11 +74,44 @@ def is_confidence(name: str) -> bool:
     return name in WINDOW or name in VIEWS or name.split(":", 1)[0] in (*CURVE, *PAIR_CURVE)
 
 
+def luma(image: np.ndarray) -> np.ndarray:
+    """The grey view the pair's measures read: ``grey``'s BT.601 luma by one pass of OpenCV's
+    (its float32 arithmetic rounds otherwise: at most a step of float32 from ``grey``'s)."""
+    if image.ndim == 3 and image.shape[2] == 3:
+        return cv2.cvtColor(np.asarray(image, np.float32), cv2.COLOR_RGB2GRAY)
+    return grey(image)
+
+
 def noise_level(image: np.ndarray) -> float:
     """Immerkaer's estimate of the standard deviation of a view's pixel noise (grey levels)."""
     g = grey(image)
     r = cv2.filter2D(g, -1, LAPLACE_DIFFERENCE)[1:-1, 1:-1]
-    return float(np.sqrt(np.pi / 2) / 6 * np.abs(r).mean())
+    if not r.size:
+        return float("nan")
+    # cv2.norm sums the absolute responses in float64 in one pass, without a plane of them
+    return float(np.sqrt(np.pi / 2) / 6 * cv2.norm(r, cv2.NORM_L1) / r.size)
+
+
+def _steps(kernel: np.ndarray) -> tuple[float, tuple[int, int], tuple[int, int]]:
+    """A derivative filter of ``DIRECTIONS`` as (its weight w, the offsets of its +w and -w
+    taps from its centre)."""
+    centre = np.array(kernel.shape) // 2
+    plus, minus = np.argwhere(kernel > 0)[0] - centre, np.argwhere(kernel < 0)[0] - centre
+    return float(kernel.max()), tuple(int(v) for v in plus), tuple(int(v) for v in minus)
+
+
+STEPS = tuple(_steps(k) for k in DIRECTIONS)
+
+
+def _shifted(b: np.ndarray, p: int, offset: tuple[int, int]) -> np.ndarray:
+    """The rows and columns [p, size - p) of ``b`` moved by ``offset``."""
+    (H, W), (oy, ox) = b.shape, offset
+    return b[p + oy:H - p + oy, p + ox:W - p + ox]
+
+
+def _l1(a: np.ndarray, b: np.ndarray) -> float:
+    """The sum of |a - b| in float64 (0 over no pixels)."""
+    return cv2.norm(a, b, cv2.NORM_L1) if a.size else 0.0
 
 
 def detail_ratios(image: np.ndarray) -> np.ndarray:
@@ -89,14 +122,17 @@ def detail_ratios(image: np.ndarray) -> np.ndarray:
     the spectrum more towards low frequencies, where the wider Gaussian loses less)."""
     g = grey(image)
     m = DETAIL_MARGIN if min(g.shape) > 4 * DETAIL_MARGIN else 0
-    inner = (slice(m, g.shape[0] - m), slice(m, g.shape[1] - m))
     n = max((g.shape[0] - 2 * m) * (g.shape[1] - 2 * m), 1)
     energy = []
     for s in DETAIL_SCALES:
         b = cv2.GaussianBlur(g, (0, 0), s, borderType=cv2.BORDER_REFLECT)
-        # cv2.norm squares and sums in float64 in one pass, as np.square(..., float64).mean() did
-        energy.append([cv2.norm(cv2.filter2D(b, cv2.CV_32F, k)[inner], cv2.NORM_L2SQR) / n
-                       for k in DIRECTIONS])
+        p = m
+        if not p:       # the derivatives' own border, as cv2.filter2D's default reflects it
+            b, p = cv2.copyMakeBorder(b, 1, 1, 1, 1, cv2.BORDER_REFLECT_101), 1
+        # each filter is w (b[+] - b[-]): its squares summed by cv2.norm in float64 from two
+        # shifted views of b in one pass, without a plane of them
+        energy.append([w * w * cv2.norm(_shifted(b, p, plus), _shifted(b, p, minus),
+                                        cv2.NORM_L2SQR) / n for w, plus, minus in STEPS])
     fine, mid = np.asarray(energy)
     return np.where(mid > 0, fine / np.maximum(mid, 1e-30), 1.0)
 
@@ -107,10 +143,15 @@ def blockiness(image: np.ndarray) -> float:
     JPEG at quality 15 to 30 (the grid starts at the image's corner, as JPEG's does)."""
     g = grey(image)
     b = JPEG_BLOCK
-    dx, dy = np.abs(np.diff(g, axis=1)), np.abs(np.diff(g, axis=0))
-    on = dx[:, b - 1::b].sum() + dy[b - 1::b].sum()
-    n_on = dx[:, b - 1::b].size + dy[b - 1::b].size
-    off = (dx.sum() + dy.sum() - on) / max(dx.size + dy.size - n_on, 1)
+    H, W = g.shape
+    # the steps summed in float64 from shifted views of g, without planes of them: all the
+    # steps along the rows and the columns, and those across the grid's lines (between
+    # columns, and rows, b - 1 and b, 2 b - 1 and 2 b, ...)
+    steps = _l1(g[:, 1:], g[:, :-1]) + _l1(g[1:], g[:-1])
+    on = (float(np.abs(g[:, b::b] - g[:, b - 1:W - 1:b]).sum(dtype=np.float64))
+          + _l1(g[b::b], g[b - 1:H - 1:b]))
+    n_on = H * len(range(b - 1, W - 1, b)) + W * len(range(b - 1, H - 1, b))
+    off = (steps - on) / max(H * (W - 1) + (H - 1) * W - n_on, 1)
     return float(on / max(n_on, 1) / max(off, 1e-12) - 1.0)
 
 

@@ -122,7 +122,7 @@ def needed(system, index: int, planes: dict) -> bool:
     plane) whose degree is 0 everywhere, as the noisy corner's rules on a pair that reads
     clean. Rules joined by AND only; the others always count. When none can fire, any value
     of the input gives the same output, so it need not be measured."""
-    values = {}
+    values, fires = {}, {}
     for rule in system.rules:
         if rule.antecedent[index] == 0:
             continue
@@ -132,13 +132,14 @@ def needed(system, index: int, planes: dict) -> bool:
         for j, t in enumerate(rule.antecedent):
             if t == 0 or j == index or j not in planes or planes[j].shape[0] != 1:
                 continue
-            term = system.inputs[j].terms[abs(t) - 1]
-            if j not in values:                     # the pair's own: one value, not a plane
-                one = rated.one_value(planes[j])
-                values[j] = np.asarray(planes[j] if one is None else [one], np.float64)
-            mu = evaluate_mf(term.kind, term.params, values[j])
-            mu = 1.0 - mu if t < 0 else mu
-            if not np.any(mu > 0):
+            if (j, t) not in fires:                 # each input's term read once, not once a rule
+                if j not in values:                 # the pair's own: one value, not a plane
+                    one = rated.one_value(planes[j])
+                    values[j] = np.asarray(planes[j] if one is None else [one], np.float64)
+                term = system.inputs[j].terms[abs(t) - 1]
+                mu = evaluate_mf(term.kind, term.params, values[j])
+                fires[j, t] = bool(np.any((1.0 - mu if t < 0 else mu) > 0))
+            if not fires[j, t]:
                 dead = True
                 break
         if not dead:

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from fusionstereo import Fuser, Param, ParameterError, Scores, fuzzy, grey
+from fusionstereo import Fuser, Param, ParameterError, Scores, fuzzy
 from fusionstereo.fuzzy import rated, volume
 
 from . import confidence, distinct, following
@@ -94,7 +94,7 @@ class FuzzyFuser(Fuser):
         for i in late:
             known[i] = (self._input(names[i], scores, context, where, views)
                         if distinct.needed(system, i, known)
-                        else np.zeros((1,) + next(iter(scores.values())).values.shape[1:], np.float32))
+                        else _pair_plane(0.0, next(iter(scores.values())).values))
         planes = [known[i] for i in range(len(names))]
         per_region = tuple(p.shape[0] == 1 for p in planes)
         # the system's own exact paths first (the same numbers as before for two costs)
@@ -136,7 +136,7 @@ class FuzzyFuser(Fuser):
             value = measure()
         else:
             if not views:     # the pair's: in strips too, the whole views
-                views += [grey(v) for v in context.whole()]
+                views += [confidence.luma(v) for v in context.whole()]
             value = confidence.view_confidence(name, *views)
         if context is not None and context.pair is not None:
             values[name] = value
@@ -159,8 +159,8 @@ class FuzzyFuser(Fuser):
         if name in confidence.VIEWS:
             if context is None:
                 raise ParameterError(f"{where}: {name} needs the views; call fuse(scores, context)")
-            shape = next(iter(scores.values())).values.shape[1:]
-            return np.full((1,) + shape, self._pair_confidence(name, context, views), np.float32)
+            return _pair_plane(self._pair_confidence(name, context, views),
+                               next(iter(scores.values())).values)
         if not confidence.is_confidence(name):
             raise ParameterError(f"{where}: input {name!r} is neither a cost ({', '.join(scores)}) "
                                  f"nor a confidence ({', '.join(confidence.names())})")
@@ -174,5 +174,12 @@ class FuzzyFuser(Fuser):
             raise ParameterError(f"{where}: {name}: no cost named {cost!r}; costs: {', '.join(scores)}")
         sc = scores[cost]
         if kind in confidence.PAIR_CURVE:
-            return np.full((1,) + sc.values.shape[1:], self._distinct(name, scores, context), np.float32)
+            return _pair_plane(self._distinct(name, scores, context), sc.values)
         return confidence.curve_confidence(kind, sc.values, sc.disparities)[None]
+
+
+def _pair_plane(value: float, volume: np.ndarray) -> np.ndarray:
+    """A confidence of the whole pair as the 1 x regions plane of ``volume``'s regions that
+    the rating paths take: one float32 seen at every region (a read-only view without
+    strides, which ``rated.one_value`` reads as the one value it is, without a pass)."""
+    return np.broadcast_to(np.float32(value), (1,) + volume.shape[1:])
