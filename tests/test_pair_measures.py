@@ -113,19 +113,25 @@ def test_the_measures_luma_is_grey_within_a_float32_step(seed, height, width):
     assert np.array_equal(confidence.luma(rgb[..., 0]), grey(rgb[..., 0]))
 
 
+def _noisy_pair(registry, steps, costs):
+    """A small synthetic pair whose right view takes noise of ``steps`` 8-bit steps, the
+    support and the costs' scores."""
+    pair = registry.create("dataset", "synthetic", {"width": 80, "height": 48, "max_disparity": 8,
+                                                    "seeds": [2]}).load("seed-2")
+    rng = np.random.default_rng(0)
+    right = np.clip(pair.right + rng.normal(0, steps / 255, pair.right.shape), 0, 1).astype(np.float32)
+    support = Support("pixels", radius=1, bounded=True)
+    return pair, right, support, {c: registry.create("cost", c).score(pair.left, right, pair.disparities,
+                                                                      support) for c in costs}
+
+
 def test_the_pair_s_confidences_rate_as_full_planes(registry):
     """fusion-learned over census, zncc and gradient-SAD on a pair whose right view is noisy
     (the noisy corner, where distinct:COST is needed): the fuser's output, its pair-level
     confidences held as one value each, equals the rating of the same values as full
     planes, and distinct.needed answers alike for both."""
-    pair = registry.create("dataset", "synthetic", {"width": 80, "height": 48, "max_disparity": 8,
-                                                    "seeds": [2]}).load("seed-2")
-    rng = np.random.default_rng(0)
-    right = np.clip(pair.right + rng.normal(0, 16 / 255, pair.right.shape), 0, 1).astype(np.float32)
-    support = Support("pixels", radius=1, bounded=True)
     costs = ["census", "zncc", "gradient-sad"]
-    scores = {c: registry.create("cost", c).score(pair.left, right, pair.disparities, support)
-              for c in costs}
+    pair, right, support, scores = _noisy_pair(registry, 16, costs)
     fuser = registry.create("fuser", "fuzzy", {"rulebase": "fusion-learned"})
     got = fuser.fuse(scores, FuseContext(pair.left, right, support))["score"]
     system, _ = following.following(fuzzy.load("fusion-learned"), costs, "test")
@@ -146,3 +152,19 @@ def test_the_pair_s_confidences_rate_as_full_planes(registry):
     assert all(rated.one_value(p) == rated.one_value(q) for p, q in zip(full, one) if p.shape[0] == 1)
     assert np.array_equal(got, rated.rate(system, full), equal_nan=True)
     assert np.array_equal(rated.rate(system, one), rated.rate(system, full), equal_nan=True)
+
+
+@pytest.mark.parametrize("rulebase", ["fusion-texture", "fusion-confidence"])
+def test_a_pair_confidence_on_the_table_paths_rates_as_a_full_plane(registry, rulebase):
+    """A rule base whose third input is named ``noise`` (its grid table, or its Sugeno
+    path): the pair's noise as one value gives what a full plane of it gives."""
+    pair, right, support, scores = _noisy_pair(registry, 6, ["census", "zncc"])
+    fuser = registry.create("fuser", "fuzzy", {"rulebase": rulebase, "inputs": ["census", "zncc", "noise"]})
+    got = fuser.fuse(scores, FuseContext(pair.left, right, support))["score"]
+    noise = confidence.view_confidence("noise", confidence.luma(pair.left), confidence.luma(right))
+    assert 0.2 < noise < 0.8
+    full = np.full((1,) + scores["census"].values.shape[1:], noise, np.float32)
+    system = fuzzy.load(rulebase)
+    want = system.rate(scores["census"].values, scores["zncc"].values, full, tolerance=fuser.tolerance)
+    lo, hi = system.outputs[0].range
+    assert np.array_equal(got, ((want - lo) / (hi - lo)).astype(np.float32), equal_nan=True)
