@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import gc
+import importlib
 import importlib.util
 import os
 import sys
@@ -31,7 +32,7 @@ _BOUND: list = []                         # every dispatcher bind() made, in ord
 _KERNELS: dict[int, Kernel] = {}           # id of a bound dispatcher -> its deferred kernel
 COMPILE_SECONDS = 3.0                     # a kernel's first compile when it gives none
 LONG_COMPILE = 20.0                       # said again for a compile this long
-BLAS_MODULE = "scipy.linalg.cython_blas"  # what numba's set-up imports to check for BLAS
+BLAS_MODULE = "scipy.linalg.cython_blas"  # what numba.np.arraymath imports to check for BLAS
 
 
 def prange(*args):
@@ -73,7 +74,7 @@ def njit(*args, compile_seconds: float = COMPILE_SECONDS, **options):
     def wrap(fn):
         with _LOCK:
             if _numba is not None:
-                dispatcher = _numba.njit(**options)(fn)
+                dispatcher = _dispatcher(_numba, fn, options)
                 _BOUND.append(dispatcher)
                 return dispatcher
             kernel = Kernel(fn, options)
@@ -89,7 +90,7 @@ def njit(*args, compile_seconds: float = COMPILE_SECONDS, **options):
 
 
 def load_numba() -> ModuleType:
-    """numba, imported on the first call with its compiler's tables set up (see
+    """numba, imported on the first call and set up to run kernels from its cache (see
     ``_set_up``); later kernels are numba's dispatchers at once."""
     global _numba, prange
     with _LOCK:
@@ -111,16 +112,23 @@ def load_numba() -> ModuleType:
 
 
 def _set_up() -> ModuleType:
-    """Import numba, listen to its compiles and set up its typing and target tables, which
-    numba does on the first compile or cache load of a process.
+    """Import numba, listen to its compiles and start its runtime (NRT), which the code of
+    every kernel calls.
 
-    Setting up imports numba.np.arraymath, whose check that BLAS is there imports
-    scipy.linalg.cython_blas, and so all of scipy.linalg (0.15 to 0.3 s, about half of
-    the set-up), for kernels that call np.dot and the like, which no built-in one does.
-    The check only asks the import to succeed: while the tables are set up, the module's
-    name stands for an empty module when scipy is installed, and it is taken away at
-    once, so a kernel that does call BLAS imports the real one (numba does, when it
-    compiles or first runs such a kernel)."""
+    numba refreshes its typing and target tables before each load from its cache: the first
+    refresh of a process imports and installs every typing and lowering registry numba has
+    (about 0.2 s), which only a compile uses: code read from the cache is machine code, and
+    the modules its constants come from are imported as it is read. The kernels here load
+    through ``LoadingCache``, which skips that refresh; numba's compiler refreshes the
+    tables itself before it compiles, so a kernel with no cache entry compiles as before.
+
+    Of those modules, numba.np.arraymath (numba's NumPy functions, which most kernels'
+    constants come from) checks that BLAS is there by importing scipy.linalg.cython_blas,
+    and so all of scipy.linalg (0.15 to 0.3 s), for kernels that call np.dot and the like,
+    which no built-in one does. The check only asks the import to succeed: arraymath is
+    imported here while the module's name stands for an empty module when scipy is
+    installed, taken away at once, so a kernel that does call BLAS imports the real one
+    (numba does, when it compiles or first runs such a kernel)."""
     # OpenMP's threads (numba's parallel loops) wait for work asleep, not spinning: spun,
     # they kept a core busy between a match's parallel loops (16 % of a one-shot match's
     # CPU, 0.4 s), the core its serial parts, the scratch pool's thread and a host's other
@@ -130,6 +138,7 @@ def _set_up() -> ModuleType:
     import numba  # deferred: the point of this module (numba's import is a fixed cost)
     from numba.core import event  # deferred: numba's, imported just above
     from numba.core.registry import cpu_target  # deferred: numba's, imported just above
+    from numba.core.runtime import rtsys  # deferred: numba's, imported just above
     notice = _CompileNotice()
     listener = type("CompileNotice", (event.Listener,), {
         "on_start": lambda self, e: notice.on_start(e),
@@ -139,12 +148,43 @@ def _set_up() -> ModuleType:
     if BLAS_MODULE not in sys.modules and importlib.util.find_spec("scipy") is not None:
         stand_in = sys.modules[BLAS_MODULE] = ModuleType(BLAS_MODULE)
     try:
-        cpu_target.typing_context.refresh()
-        cpu_target.target_context.refresh()
+        importlib.import_module("numba.np.arraymath")
     finally:
         if stand_in is not None and sys.modules.get(BLAS_MODULE) is stand_in:
             del sys.modules[BLAS_MODULE]
+    rtsys.initialize(cpu_target.target_context)
+    global _cache_class
+    _cache_class = _loading_cache(rtsys)
     return numba
+
+
+_cache_class = None       # the cache the kernels here load through, once numba is set up
+
+
+def _loading_cache(rtsys):
+    """numba's FunctionCache, loading an entry without refreshing the target's tables first
+    (``_set_up``); numba's own class where it no longer has the methods this one calls."""
+    from numba.core.caching import FunctionCache  # deferred: numba's, imported by _set_up
+    if not all(hasattr(FunctionCache, m) for m in ("load_overload", "_load_overload",
+                                                    "_guard_against_spurious_io_errors")):
+        return FunctionCache
+
+    class LoadingCache(FunctionCache):
+        def load_overload(self, sig, target_context):
+            rtsys.initialize(target_context)         # numba's refresh starts it: once
+            with self._guard_against_spurious_io_errors():
+                return self._load_overload(sig, target_context)
+
+    return LoadingCache
+
+
+def _dispatcher(numba, fn, options: dict):
+    """``numba.njit(**options)(fn)``, its cache (``cache=True``) a ``LoadingCache``."""
+    if not options.get("cache") or _cache_class is None:
+        return numba.njit(**options)(fn)
+    dispatcher = numba.njit(**dict(options, cache=False))(fn)
+    dispatcher._cache = _cache_class(fn)        # what numba's enable_caching sets, but ours
+    return dispatcher
 
 
 def bind(module_name: str) -> None:
@@ -159,7 +199,7 @@ def bind(module_name: str) -> None:
             if kernels is None or module is None:
                 continue
             for kernel in kernels:
-                kernel.dispatcher = numba.njit(**kernel.options)(kernel.py_func)
+                kernel.dispatcher = _dispatcher(numba, kernel.py_func, kernel.options)
                 _BOUND.append(kernel.dispatcher)
                 _KERNELS[id(kernel.dispatcher)] = kernel
             space = module.__dict__
