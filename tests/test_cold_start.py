@@ -168,19 +168,20 @@ def test_the_default_match_loads_few_kernels():
     that compiled a kernel (no cache yet) also compiled its callees: the count is taken
     again in a second process, which loads them all."""
     code = """
-        import json
+        import json, sys
         import numpy as np
         from fusionstereo import match
         from fusionstereo.matching import jit
         rng = np.random.default_rng(0)
         left = rng.random((40, 64, 3), dtype=np.float32)
         d = match(left, np.roll(left, -3, axis=1), disparities=(0, 7)).values
-        print(json.dumps(jit.loaded_kernels()))
+        # numba's typing and lowering tables (a module only they import): a compile's
+        print(json.dumps(dict(jit.loaded_kernels(), tables="numba.typed.typedlist" in sys.modules)))
     """
     got = run_python(code)
     if got["compiled"]:
         got = run_python(code)
-    assert got["compiled"] == 0
+    assert got["compiled"] == 0 and got["tables"] is False
     assert 10 <= got["loaded"] <= MAX_KERNELS, got
     assert got["cache_loads"] == got["loaded"], got
 
@@ -206,3 +207,73 @@ def test_slic_after_its_background_warm_up_equals_slic_without():
     cold = run_python(code.replace("WARM", "False"))
     assert warm["sha"] == cold["sha"] and 30 <= warm["n"] <= 60, (warm["n"], cold["n"])
     assert "fusionstereo-lab" not in warm["threads"]          # done before slic converted
+
+
+def test_kernels_load_from_the_cache_without_numbas_tables_and_compile_after_them(tmp_path):
+    """A kernel read from numba's cache runs without numba's typing and lowering tables
+    (their modules stay unimported); a kernel compiled afterwards, calling it, has numba
+    set them up first and gives the right sums."""
+    (tmp_path / "kern_c.py").write_text(textwrap.dedent("""
+        import numpy as np
+        from fusionstereo.matching.jit import njit
+
+        @njit(cache=True)
+        def twice(a):
+            out = np.empty_like(a)
+            for i in range(a.size):
+                out[i] = 2.0 * a[i]
+            return out
+    """))
+    (tmp_path / "kern_d.py").write_text(textwrap.dedent("""
+        from fusionstereo.matching.jit import njit
+        from kern_c import twice
+
+        @njit(cache=True)
+        def quadruple_sum(a):
+            return twice(twice(a)).sum()
+    """))
+    code = """
+        import json, sys
+        import numpy as np
+        import kern_c
+        from fusionstereo.matching import jit
+        a = np.arange(10.0)
+        first = kern_c.twice(a).tolist()
+        tables = "numba.typed.typedlist" in sys.modules   # imported by numba's tables alone
+        stats = jit.loaded_kernels()
+        out = {"first": first, "tables": tables, "loads": stats["cache_loads"]}
+        if COMPILE:
+            import kern_d
+            out["sum"] = kern_d.quadruple_sum(a)
+            out["tables_after"] = "numba.typed.typedlist" in sys.modules
+            out["compiled"] = jit.loaded_kernels()["compiled"]
+        print(json.dumps(out))
+    """
+    run_python(code.replace("COMPILE", "False"), cwd=tmp_path)        # compiles twice, caches it
+    got = run_python(code.replace("COMPILE", "True"), cwd=tmp_path)
+    assert got["first"] == [2.0 * i for i in range(10)] and got["loads"] == 1
+    assert got["tables"] is False
+    assert got["sum"] == 4.0 * 45 and got["compiled"] == 1 and got["tables_after"] is True
+
+
+def test_a_one_shot_match_combines_the_confidence_only_for_an_output_asking_it(tmp_path, capsys):
+    """``fusionstereo match`` without --confidence or --ply skips the confidence stage; the
+    disparities are those of the match that combines it."""
+    import numpy as np
+
+    from fusionstereo.cli import main
+    from fusionstereo.matching.io import read_pfm, write_image
+    rng = np.random.default_rng(1)
+    left = np.kron(rng.random((8, 12, 3)), np.ones((6, 6, 1))).astype(np.float32)
+    write_image(tmp_path / "l.png", left)
+    write_image(tmp_path / "r.png", np.roll(left, -4, axis=1))
+    base = ["match", str(tmp_path / "l.png"), str(tmp_path / "r.png"), "--disparities", "0:7",
+            "--json"]
+    stages = {}
+    for name, extra in (("plain", []), ("asked", ["--confidence", str(tmp_path / "c.pfm")])):
+        capsys.readouterr()
+        assert main([*base, "--out", str(tmp_path / f"{name}.pfm"), *extra]) == 0
+        stages[name] = json.loads(capsys.readouterr().out)["timings"]
+    assert "confidence" not in stages["plain"] and "confidence" in stages["asked"]
+    assert np.array_equal(read_pfm(tmp_path / "plain.pfm"), read_pfm(tmp_path / "asked.pfm"),
+                          equal_nan=True)

@@ -43,7 +43,11 @@ def cmd_match(args) -> int:
               f"{pair.disparities[1]}) with {matcher_label(matcher)} ...", file=sys.stderr,
               flush=True)
     t = time.perf_counter()
-    result = matcher.match(pair)
+    if hasattr(matcher, "pipeline") and not (args.confidence or args.ply):
+        # a pipeline combines the confidence only for an output that uses it
+        result = matcher.match(pair, confidence=False)
+    else:
+        result = matcher.match(pair)
     report = match_report(pair, matcher, result, time.perf_counter() - t)
     if args.confidence and result.confidence is None:
         raise InputError(f"--confidence: matcher {matcher.name!r} gives no per-pixel confidence "

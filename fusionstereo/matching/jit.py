@@ -153,12 +153,25 @@ def _set_up() -> ModuleType:
         if stand_in is not None and sys.modules.get(BLAS_MODULE) is stand_in:
             del sys.modules[BLAS_MODULE]
     rtsys.initialize(cpu_target.target_context)
+    _untime_llvm_lock()
     global _cache_class
     _cache_class = _loading_cache(rtsys)
     return numba
 
 
 _cache_class = None       # the cache the kernels here load through, once numba is set up
+
+
+def _untime_llvm_lock() -> None:
+    """Take away numba's callbacks on llvmlite's lock, which broadcast an event each time any
+    LLVM function is called (7,500 calls to load a match's kernels from the cache, 8 us
+    each of the 15 a call took) for one reader: the lock's time in the statistics of a
+    compile (``metadata["timers"]["llvm_lock"]`` of numba's compile results, 0 here)."""
+    from llvmlite.binding import ffi  # deferred: numba's, imported by _set_up
+    listed = getattr(getattr(ffi.lib, "_lock", None), "_cblist", None)
+    for acquire, release in list(listed or ()):
+        if getattr(acquire, "__module__", "").startswith("numba."):
+            ffi.unregister_lock_callback(acquire, release)
 
 
 def _loading_cache(rtsys):

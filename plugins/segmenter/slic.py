@@ -212,6 +212,9 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
     rgb = np.ascontiguousarray(rgb, np.float32)
     if sigma > 0:
         rgb = cv2.GaussianBlur(rgb, (0, 0), sigma)
+    # numba set up before the wait for prepare_lab's thread: OpenCV fills its tables while
+    # numba is imported (the first kernel of a process does it anyway)
+    threads = load_numba().get_num_threads()
     for thread in _LAB_TABLES:                      # prepare_lab's, if it ran: done first
         thread.join()
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2Lab)       # float32; float64 wherever computed on
@@ -245,7 +248,6 @@ def slic(image: np.ndarray, n_segments: int, compactness: float = 10.0, iters: i
                                best_x.astype(float)])
     # bands about a grid step high: a band's rows of the image stay in cache while its
     # centres are visited
-    threads = load_numba().get_num_threads()
     bands = max(1, min(H, max(4 * threads, int(H / step))))
     # the seeds' grid column by column (seed k is row k // len(xs), column k % len(xs))
     order = np.arange(len(ys) * len(xs)).reshape(len(ys), len(xs)).T.ravel().copy()
