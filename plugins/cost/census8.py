@@ -16,11 +16,14 @@ from fusionstereo.matching import jit
 from . import window3
 
 # this module is imported where its kernels run (Census.costs8): its popcount is an LLVM
-# intrinsic, made with numba itself; fraction_score, which its kernels call, numba's first
+# intrinsic, made with numba itself; fraction_score, which its kernels call, numba's first.
+# Its kernels are jit's (numba's dispatchers at once, loading as the others do)
 jit.load_numba()
 jit.bind(window3.__name__)
-from numba import njit, prange, types  # noqa: E402  (numba is imported just above)
+from numba import types  # noqa: E402  (numba is imported just above)
 from numba.extending import intrinsic  # noqa: E402
+
+njit, prange = jit.njit, jit.prange
 
 FAST, fraction_score = window3.FAST, window3.fraction_score
 
