@@ -116,11 +116,12 @@ def _set_up() -> ModuleType:
     every kernel calls.
 
     numba refreshes its typing and target tables before each load from its cache: the first
-    refresh of a process imports and installs every typing and lowering registry numba has
-    (about 0.2 s), which only a compile uses: code read from the cache is machine code, and
-    the modules its constants come from are imported as it is read. The kernels here load
-    through ``LoadingCache``, which skips that refresh; numba's compiler refreshes the
-    tables itself before it compiles, so a kernel with no cache entry compiles as before.
+    refresh of a process imports and installs every typing and lowering registry numba has,
+    which only a compile uses: code read from the cache is machine code, and the modules its
+    constants come from are imported as it is read (a tiny default match's main thread:
+    0.68 s of CPU without the refresh, 0.71 s with it, least of 8 new processes). The
+    kernels here load through ``LoadingCache``, which skips it; numba's compiler refreshes
+    the tables itself before it compiles, so a kernel with no cache entry compiles as before.
 
     Of those modules, numba.np.arraymath (numba's NumPy functions, which most kernels'
     constants come from) checks that BLAS is there by importing scipy.linalg.cython_blas,
@@ -163,10 +164,11 @@ _cache_class = None       # the cache the kernels here load through, once numba 
 
 
 def _untime_llvm_lock() -> None:
-    """Take away numba's callbacks on llvmlite's lock, which broadcast an event each time any
-    LLVM function is called (7,500 calls to load a match's kernels from the cache, 8 us
-    each of the 15 a call took) for one reader: the lock's time in the statistics of a
-    compile (``metadata["timers"]["llvm_lock"]`` of numba's compile results, 0 here)."""
+    """Take away numba's callbacks on llvmlite's lock, which broadcast two events at each
+    call of an LLVM function (about 7,500 to load a default match's kernels from the cache;
+    15 us a call with them, 8.7 without, on a loaded host) for one reader: the lock's time
+    in a compile's statistics (``metadata["timers"]["llvm_lock"]`` of numba's compile
+    results, 0 here)."""
     from llvmlite.binding import ffi  # deferred: numba's, imported by _set_up
     listed = getattr(getattr(ffi.lib, "_lock", None), "_cblist", None)
     for acquire, release in list(listed or ()):
