@@ -22,12 +22,14 @@ from fusionstereo.matching.pipeline import Pipeline, describe, validate_pipeline
 # Wider windows before SGM fatten edges. Mean bad1 over Motorcycle and the shared scenes under
 # paper-six (benchmarks/robustness.py): 14.66 % with the plain mean of the three costs (the
 # preset ``mean``), 14.51 % with census and zncc rated by fusion-rated (the former default,
-# benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 34.82 % against 38.48
-# and 41.67 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md).
+# benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 27.03 % against 29.57
+# and 32.34 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md), where a blurrier
+# view's pair reaches the costs equalised (defocus: the sharper view blurred to match).
 DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-learned"}
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},
+    "equaliser": {"plugin": "defocus"},
     "costs": {"census": {}, "zncc": {}, "gradient-sad": {}},
     "fuser": DEFAULT_FUSER,
     "selector": {"plugin": "sgm", "uniqueness": 25.0},
@@ -115,7 +117,7 @@ class Fusion(Matcher):
     parameters = {
         key: Param(list if key == "refiners" else dict, copy.deepcopy(DEFAULT_PIPELINE.get(key)),
                    f"pipeline {key} (docs/study-files.md)", nullable=True)
-        for key in ("support", "segmenter", "costs", "fuser", "selector", "refiners")
+        for key in ("support", "segmenter", "equaliser", "costs", "fuser", "selector", "refiners")
     }
     parameters["confidence"] = Param(dict, None, "how the per-pixel confidence is combined: "
                                      "{rulebase = NAME, mf = ..., enabled = true} "
@@ -134,7 +136,7 @@ class Fusion(Matcher):
         spec = validate_pipeline(config, registry or get_registry(), "pipeline")
         used = {("cost", name) for name, _ in spec["costs"].values()}
         used |= {("refiner", name) for name, _ in spec["refiners"]}
-        for kind in ("segmenter", "fuser", "selector"):
+        for kind in ("segmenter", "equaliser", "fuser", "selector"):
             if spec[kind] is not None:
                 used.add((kind, spec[kind][0]))
         return used
@@ -148,7 +150,7 @@ class Fusion(Matcher):
     @staticmethod
     def shared_work(params) -> dict:
         """What decides the segmentation and the scores: runs that agree on it share them."""
-        return {k: params.get(k) for k in ("support", "segmenter", "costs")}
+        return {k: params.get(k) for k in ("support", "segmenter", "equaliser", "costs")}
 
     @staticmethod
     def default_pipeline() -> dict:

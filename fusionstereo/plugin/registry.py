@@ -35,6 +35,7 @@ GROUP = "fusionstereo"
 KINDS = {
     "cost": "register_costs",
     "segmenter": "register_segmenters",
+    "equaliser": "register_equalisers",
     "rulebase": "register_rulebases",
     "fuser": "register_fusers",
     "selector": "register_selectors",
