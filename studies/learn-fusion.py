@@ -59,11 +59,11 @@ CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
 GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motion-9"],
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
-# seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
-# best single cost changes from scene to scene between census and gradient-sad
+# seeds 1 to 12 (the held-out scenes are seeds 101 on): every degraded corner's cells, so that
+# no corner is learned on the five real scenes alone
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
-SYNTHETIC_GROUPS = {"noisy": ["noise-8"]}
+SYNTHETIC_GROUPS = {c: g for c, g in GROUPS.items() if c != "clean"}
 LEANS = (0.5, 1.0)        # the shares of a cost's weight that its distinct:COST Low takes
 BOUND = 0.5               # points bad1 a corner's vector may lose to a cell's best single cost
 COST_WEIGHT = 0.5      # the template's trust: a cost nobody learned weighs half the best
