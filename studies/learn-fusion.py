@@ -12,8 +12,7 @@ blur High (blurred: a blurred view also reads as less noisy, so noise does not s
 and two where blocking is High (JPEG's blocks also read as noise: blocking tells them
 apart), split by blur (a blurred pair's views reach the costs equalised by the default's
 ``defocus``, JPEG's alone do not). This recipe learns the weights from ground truth on the tuning data only:
-Motorcycle, the four shared Middlebury scenes and, in every corner but the clean one, 12
-synthetic scenes (seeds 1 to 12; never the held-out seeds, 101 on), after the whole
+Motorcycle and the four shared Middlebury scenes (never the held-out seeds), after the whole
 pipeline (SGM and the refiners): per corner, every point of a mixture design over census,
 zncc and gradient-sad (``mixture``: each cost alone, rated and as it is, census's halves
 with each other cost, the centroid, and two points half rated, half as it is; each point of
@@ -23,9 +22,9 @@ bound of item 5 is the objective: per cell a point's regret is its bad1 over the
 single-cost pipeline of the cell (a cost as it is: the points of one cost, not rated); among
 the points within 0.5 point in every cell the one of lowest mean bad1, else the one of lowest
 worst regret (rule weights: the point over its largest weight). The corners' cells, on each
-of the five real scenes and, but the clean one, of the synthetic ones: paper-six's 11-20
-(clean); noise-8 (noisy); blur-2 and motion-9 (blurred: on the real scenes blur reads 0.55 to 0.71
-on them, 0.40 to 0.47 on blur-jpeg, at most 0.14 on every other cell); jpeg-15 (blocking
+of the five scenes: paper-six's 11-20 (clean); noise-8 (noisy, and on 12 synthetic tuning
+scenes, seeds 1 to 12); blur-2 and motion-9 (blurred: blur reads 0.55 to 0.71 on them,
+0.40 to 0.47 on blur-jpeg, at most 0.14 on every other tuning cell); jpeg-15 (blocking
 High, blur Low) and blur-jpeg (blocking High, blur mostly High).
 NMI is left out: alone at the default's 3 x 3 windows it is 66 to 76 % bad1 on the degraded
 Motorcycle cells (the best single cost 17 to 42 %), and its histograms are the slowest cost.
@@ -60,11 +59,13 @@ CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
 GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motion-9"],
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
-# seeds 1 to 12 (the held-out scenes are seeds 101 on): every degraded corner's cells, so that
-# no corner is learned on the five real scenes alone
+# seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
+# best single cost changes from scene to scene between census and gradient-sad (in the other
+# degraded corners too, they made the 25 degraded tuning cells worse: 27.30 against 27.03 %
+# bad1, two cells over the bound; docs/fuzzy-fusion.md)
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
-SYNTHETIC_GROUPS = {c: g for c, g in GROUPS.items() if c != "clean"}
+SYNTHETIC_GROUPS = {"noisy": ["noise-8"]}
 LEANS = (0.5, 1.0)        # the shares of a cost's weight that its distinct:COST Low takes
 BOUND = 0.5               # points bad1 a corner's vector may lose to a cell's best single cost
 COST_WEIGHT = 0.5      # the template's trust: a cost nobody learned weighs half the best
