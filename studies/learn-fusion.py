@@ -60,7 +60,9 @@ GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motio
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
 # seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
-# best single cost changes from scene to scene between census and gradient-sad
+# best single cost changes from scene to scene between census and gradient-sad (in the other
+# degraded corners too, they made the 25 degraded tuning cells worse: 27.30 against 27.03 %
+# bad1, two cells over the bound; docs/fuzzy-fusion.md)
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
 SYNTHETIC_GROUPS = {"noisy": ["noise-8"]}
