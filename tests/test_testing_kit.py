@@ -4,7 +4,9 @@ import pytest
 import numpy as np
 from plugins_under_test import InPlace, UnguardedZNCC, WrongDisparity, WrongGain, WrongRange
 
-from fusionstereo.testing import check_cost, check_design, check_rulebase, check_segmenter
+from fusionstereo import Equaliser
+from fusionstereo.testing import (check_cost, check_design, check_equaliser, check_rulebase,
+                                  check_segmenter)
 
 
 @pytest.mark.parametrize("name", ["ncc", "zncc", "nmi", "gradient-sad", "sad", "ssd", "census", "rank", "bt"])
@@ -91,6 +93,44 @@ def test_builtin_designs_pass(registry, name):
     params = {"array": "L9"} if name == "taguchi" else {}
     report = check_design(registry.create("design", name, params), examples=5)
     assert report.passed, str(report)
+
+
+def test_the_builtin_equaliser_passes(registry):
+    report = check_equaliser(registry.create("equaliser", "defocus"), examples=10)
+    assert report.passed, str(report)
+
+
+class OverwritingEqualiser(Equaliser):
+    """Equalises by writing over its inputs: what the check catches."""
+    name = "overwriting"
+
+    def equalise(self, left, right):
+        right[...] = left
+        return left, right
+
+
+class DoublesEqualiser(Equaliser):
+    """Returns float64 views: the costs expect float32."""
+    name = "doubles"
+
+    def equalise(self, left, right):
+        return left.astype(np.float64), right.astype(np.float64)
+
+
+def test_kit_catches_an_equaliser_that_breaks_its_contract():
+    fail = {r.check: r.message for r in check_equaliser(OverwritingEqualiser(), examples=3).failures()}
+    assert "changed its input views" in fail["contract (shapes, range, inputs kept, the same twice)"]
+    fail = {r.check: r.message for r in check_equaliser(DoublesEqualiser(), examples=3).failures()}
+    assert "dtype float64" in fail["contract (shapes, range, inputs kept, the same twice)"]
+
+
+def test_plugins_check_says_when_a_kind_has_no_check():
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "plugins", "--check", "sgm"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "no contract check for kind selector"
 
 
 def test_plugins_check_cli_table(tmp_path):

@@ -48,7 +48,7 @@ def _check(infos, examples, reg, failures) -> int:
     from hypothesis import configuration
 
     from ..testing import check_installed
-    failed = 0
+    failed, checked, unchecked = 0, 0, set()
     # hypothesis keeps what it learns (the constants of the code it reads) in .hypothesis/
     # under the working directory: a check of installed plugins writes nothing there
     with tempfile.TemporaryDirectory(prefix="fusionstereo-check-") as home:
@@ -57,11 +57,13 @@ def _check(infos, examples, reg, failures) -> int:
             for info in infos:
                 outcome = check_installed(info, examples, reg)
                 if outcome is None:
+                    unchecked.add(info.kind)
                     continue
                 if isinstance(outcome, str):
                     print(f"SKIP  {info.kind} {info.name}: {outcome}")
                     continue
                 print(outcome)
+                checked += 1
                 failed += len(outcome.failures())
         finally:
             configuration.set_hypothesis_home_dir(None)
@@ -70,8 +72,11 @@ def _check(infos, examples, reg, failures) -> int:
               f"{f.cause}")
     broken = f"{len(failures)} plugin(s) failed to load" if failures else ""
     checks = f"{failed} check(s) failed" if failed else ""
+    # a kind without a contract check is said so, not counted as passed
+    none = f"no contract check for kind {', '.join(sorted(unchecked))}" if unchecked else ""
     summary = "; ".join(x for x in (checks, broken) if x)
-    print(f"\n{summary}" if summary else "\nall checks passed")
+    passed = "all checks passed" if checked else ""
+    print("\n" + "; ".join(x for x in (summary or passed, none) if x))
     return 1 if failed or failures else 0
 
 

@@ -10,6 +10,7 @@ from .checks import (
                      CheckReport,
                      check_cost,
                      check_design,
+                     check_equaliser,
                      check_installed,
                      check_plugin,
                      check_rulebase,
@@ -27,6 +28,6 @@ from .strategies import (
 )
 
 __all__ = ["CheckReport", "check_cost", "check_segmenter", "check_rulebase", "check_design",
-           "check_plugin", "check_installed", "textured_images", "stereo_pairs",
+           "check_equaliser", "check_plugin", "check_installed", "textured_images", "stereo_pairs",
            "stereo_pairs_with_patches", "PATCHES", "radiometric_transforms", "supports",
            "grid_segmentation", "plugin_module"]

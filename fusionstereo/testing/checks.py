@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -251,12 +252,58 @@ def check_design(design, examples: int = 20) -> CheckReport:
     return report
 
 
+def _blurred_pairs():
+    """(left, right): a textured pair, its right view blurred by a Gaussian of 0 to 3 pixels."""
+    def make(example):
+        (left, right, _), sigma = example
+        if sigma > 0.3:
+            right = cv2.GaussianBlur(right, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+        return left, np.ascontiguousarray(right, np.float32)
+    return st.tuples(stereo_pairs(max_disparity=4), st.floats(0.0, 3.0)).map(make)
+
+
+def check_equaliser(equaliser, examples: int = 30) -> CheckReport:
+    """None, or views of the pair's shapes, float32 in [0, 1]; the inputs left as they were;
+    the same views twice; a pair of identical views left alike."""
+    report = CheckReport(getattr(equaliser, "name", "?"), "equaliser")
+
+    def contract(pair):
+        left, right = pair
+        kept = left.copy(), right.copy()
+        out = equaliser.equalise(left, right)
+        assert np.array_equal(left, kept[0]) and np.array_equal(right, kept[1]), (
+            "it changed its input views")
+        if out is None:
+            return
+        assert isinstance(out, tuple) and len(out) == 2, f"returned {type(out).__name__}, not (left, right)"
+        for name, view, given_ in zip(("left", "right"), out, pair):
+            assert view.shape == given_.shape, f"{name} view of shape {view.shape}, given {given_.shape}"
+            assert view.dtype == np.float32, f"{name} view of dtype {view.dtype}, not float32"
+            assert np.all(np.isfinite(view)), f"{name} view not finite"
+            assert view.min() >= -1e-6 and view.max() <= 1 + 1e-6, f"{name} view outside [0, 1]"
+        again = equaliser.equalise(left, right)
+        assert again is not None and all(np.array_equal(a, b) for a, b in zip(out, again)), (
+            "a second call gave other views")
+
+    def alike(pair):
+        left = pair[0]
+        out = equaliser.equalise(left, left.copy())
+        if out is not None:
+            assert np.allclose(out[0], out[1], atol=1e-5), "two identical views came back unlike"
+
+    _run("contract (shapes, range, inputs kept, the same twice)", contract, examples, report,
+         _blurred_pairs())
+    _run("identical views stay alike", alike, examples, report, _blurred_pairs())
+    return report
+
+
 CHECKS = {"cost": check_cost, "segmenter": check_segmenter, "rulebase": check_rulebase,
-          "design": check_design}
+          "design": check_design, "equaliser": check_equaliser}
 
 
 def check_plugin(kind: str, plugin, examples: int | None = None) -> CheckReport:
-    """The contract check of a plugin instance of ``kind`` (cost, segmenter, rulebase, design)."""
+    """The contract check of a plugin instance of ``kind`` (cost, segmenter, rulebase, design,
+    equaliser)."""
     fns = CHECKS
     if kind not in fns:
         report = CheckReport(getattr(plugin, "name", "?"), kind)
