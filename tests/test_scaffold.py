@@ -6,7 +6,7 @@ import sys
 import pytest
 
 
-@pytest.mark.parametrize("kind", ["cost", "segmenter", "condition"])
+@pytest.mark.parametrize("kind", ["cost", "segmenter", "condition", "equaliser"])
 def test_generated_package_installs_and_passes_its_tests(tmp_path, kind):
     name = f"my-{kind}"
     out = subprocess.run([sys.executable, "-m", "fusionstereo.cli", "new-plugin", kind, name, "--dir", str(tmp_path)],

@@ -31,7 +31,7 @@ def add_parser(sub) -> None:
         "pyproject.toml whose entry point registers it, tests that run the kit's contract "
         "checks, and a README. Its tests pass as generated.",
         EPILOG_NEW_PLUGIN)
-    sn.add_argument("kind", help="cost, segmenter or condition")
+    sn.add_argument("kind", help="cost, segmenter, condition or equaliser")
     sn.add_argument("name", help="plugin name, e.g. my-cost")
     sn.add_argument("--dir", default=".", help="folder to write the package into (default: here)")
     sn.add_argument("--json", action="store_true", help="print what was written as JSON")

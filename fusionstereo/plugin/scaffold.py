@@ -66,11 +66,33 @@ class {cls}(Condition):
 def register_conditions(register):
     register({cls})
 ''',
+    "equaliser": '''\
+class {cls}(Equaliser):
+    """The right view's contrast scaled to the left one's. Replace with your equaliser."""
+
+    name = "{name}"
+    summary = "describe your equaliser in one line"
+    parameters = {{"tolerance": Param(float, 0.05, "relative contrast difference left as it is",
+                                     min=0.0)}}
+
+    def equalise(self, left, right):
+        sl, sr = float(left.std()), float(right.std())
+        if sr == 0 or abs(sl / sr - 1) <= self.tolerance:
+            return None                 # the pair as it is
+        m = float(right.mean())
+        return left, np.clip(m + (right - m) * (sl / sr), 0, 1).astype(np.float32)
+
+
+@hookimpl
+def register_equalisers(register):
+    register({cls})
+''',
 }
 IMPORTS = {
     "cost": "from fusionstereo import Param, TermCost, grey, hookimpl\n",
     "segmenter": "from fusionstereo import N_SEGMENTS, Segmenter, hookimpl\n",
     "condition": "from fusionstereo import Condition, Param, decode, encode, hookimpl, quantise\n",
+    "equaliser": "from fusionstereo import Equaliser, Param, hookimpl\n",
 }
 TESTS = {
     "cost": '''\
@@ -88,6 +110,10 @@ def test_gain_one_is_identity_up_to_quantisation():
     img = np.random.default_rng(0).random((20, 30, 3)).astype(np.float32)
     out = {cls}(gain=1.0).apply(img, ConditionContext())
     assert np.abs(out - img).max() <= 0.5 / 255 + 1e-6
+''',
+    "equaliser": '''\
+def test_contract(fusionstereo_check):
+    fusionstereo_check("equaliser", {cls}())
 ''',
 }
 
