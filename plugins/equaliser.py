@@ -18,7 +18,7 @@ import numpy as np
 
 from fusionstereo import Equaliser, Param, grey, hookimpl
 
-from .fuser.confidence import DETAIL_MARGIN, detail_ratios, view_confidence
+from .fuser.confidence import DETAIL_MARGIN, blur_apart, detail_ratios
 
 # variances (pixels^2) along a direction at which the sharper view's detail ratios are read
 # when the blur is estimated; read between them linearly, beyond the last not at all
@@ -49,7 +49,8 @@ def row_band(image: np.ndarray, share: float) -> np.ndarray:
     return image[top:top + n]
 
 
-def estimate_covariance(sharp: np.ndarray, blurred: np.ndarray) -> np.ndarray:
+def estimate_covariance(sharp: np.ndarray, blurred: np.ndarray,
+                        target: np.ndarray | None = None) -> np.ndarray:
     """The 2 x 2 covariance (x, y; pixels^2) of the Gaussian that, applied to ``sharp``,
     brings its detail ratios along the four directions to ``blurred``'s. Per direction the
     variance is read from the sharper view's ratios after isotropic Gaussians of the
@@ -59,7 +60,7 @@ def estimate_covariance(sharp: np.ndarray, blurred: np.ndarray) -> np.ndarray:
     one direction is found along it but under-read (about half its variance), since the
     isotropic probe also takes detail across it."""
     s = grey(sharp)
-    target = detail_ratios(blurred)
+    target = detail_ratios(blurred) if target is None else target   # blurred's, if known
     curve = []
     for v in VARIANCES:
         probe = s if v == 0 else cv2.GaussianBlur(s, (0, 0), float(np.sqrt(v)),
@@ -107,12 +108,13 @@ class Defocus(Equaliser):
 
     def equalise(self, left, right):
         bl, br = row_band(left, self.rows), row_band(right, self.rows)
-        if view_confidence("blur", bl, br) <= self.below:
+        rl, rr = detail_ratios(bl), detail_ratios(br)      # each band's, read once
+        if blur_apart(rl, rr) <= self.below:
             return None
         # the sharper view: more fine detail over the four directions
-        swap = float(np.sum(detail_ratios(br))) > float(np.sum(detail_ratios(bl)))
-        sharp, s, b = (right, br, bl) if swap else (left, bl, br)
-        cov = estimate_covariance(s, b)
+        swap = float(np.sum(rr)) > float(np.sum(rl))
+        sharp, s, b, target = (right, br, bl, rl) if swap else (left, bl, br, rr)
+        cov = estimate_covariance(s, b, target)
         if np.trace(cov) < 1e-3:
             return None
         return (left, blur(sharp, cov)) if swap else (blur(sharp, cov), right)

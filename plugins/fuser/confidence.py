@@ -161,7 +161,12 @@ def view_confidence(kind: str, left: np.ndarray, right: np.ndarray) -> float:
         return float(1.0 - np.exp(-abs(noise_level(right) - noise_level(left)) / NOISE_SCALE))
     if kind == "blocking":
         return float(1.0 - np.exp(-abs(blockiness(right) - blockiness(left)) / BLOCKING_SCALE))
-    a, b = detail_ratios(left), detail_ratios(right)
+    return blur_apart(detail_ratios(left), detail_ratios(right))
+
+
+def blur_apart(a: np.ndarray, b: np.ndarray) -> float:
+    """The pair's blur confidence from its views' ``detail_ratios`` ``a`` and ``b``: 1 - the
+    smaller excess of fine detail over the larger, in the direction they differ most."""
     lo, hi = np.minimum(a, b) - 1.0, np.maximum(a, b) - 1.0
     apart = np.where(hi > 1e-9, 1.0 - np.maximum(lo, 0.0) / np.maximum(hi, 1e-9), 0.0)
     return float(np.clip(apart.max(), 0.0, 1.0))
