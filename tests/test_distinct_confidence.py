@@ -15,11 +15,10 @@ SUPPORT = Support(mode="pixels", radius=1)
 SHIFT = 5
 
 
-def _reference(volume, ds):
-    """The same share from numpy and the lr confidence: the box is the mean of the window's
-    finite scores inside the image, NaN where the pixel's own score is."""
+def _reference(volume, ds, r=distinct.RADIUS):
+    """The same share from numpy and the lr confidence: the box (of radius ``r``) is the
+    mean of the window's finite scores inside the image, NaN where the pixel's own score is."""
     D, H, W = volume.shape
-    r = distinct.RADIUS
     k = 2 * r + 1
     finite = np.isfinite(volume)
     pad = ((0, 0), (r, r), (r, r))
@@ -64,10 +63,12 @@ def _score(registry, cost, left, right):
 
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2 ** 16), D=st.integers(2, 9), H=st.integers(1, 14),
-       W=st.integers(1, 24), holes=st.floats(0.0, 0.6), lo=st.integers(-3, 3))
-def test_distinctness_equals_the_reference(seed, D, H, W, holes, lo):
-    """On random volumes with NaN holes (also whole pixels), any disparity range: the kernel
-    gives the numpy reference's share, in [0, 1], and the same twice."""
+       W=st.integers(1, 24), holes=st.floats(0.0, 0.6), lo=st.integers(-3, 3),
+       radius=st.integers(0, 7))
+def test_distinctness_equals_the_reference(seed, D, H, W, holes, lo, radius):
+    """On random volumes with NaN holes (also whole pixels), any disparity range, the
+    default box and any other: the kernel gives the numpy reference's share, in [0, 1], and
+    the same twice."""
     rng = np.random.default_rng(seed)
     v = rng.random((D, H, W)).astype(np.float32)
     v[rng.random(v.shape) < holes] = np.nan
@@ -76,6 +77,7 @@ def test_distinctness_equals_the_reference(seed, D, H, W, holes, lo):
     got = distinct.distinctness(v, ds)
     assert got == pytest.approx(_reference(v, ds), abs=1e-9)
     assert 0.0 <= got <= 1.0 and distinct.distinctness(v, ds) == got
+    assert distinct.distinctness(v, ds, radius) == pytest.approx(_reference(v, ds, radius), abs=1e-9)
 
 
 @settings(max_examples=8, deadline=None)

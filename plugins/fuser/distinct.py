@@ -88,9 +88,9 @@ def _row_agreement(volume, ds, rows, radius, agree, seen):
         agree[k], seen[k] = a, n
 
 
-def distinctness(volume: np.ndarray, disparities=None) -> float:
+def distinctness(volume: np.ndarray, disparities=None, radius: int = RADIUS) -> float:
     """The share of a cost's pixels (on ``sampled_rows``) whose winner, after a box of
-    ``RADIUS`` over each disparity's scores, agrees within one disparity with the right
+    ``radius`` over each disparity's scores, agrees within one disparity with the right
     view's winner read from the same boxed scores; pixels whose boxed scores are all NaN
     left out (0 when none is left; 1 for a segment volume, which has no right view's
     winners, so that no cost is singled out). A function of the scores alone: a change of the views
@@ -104,7 +104,7 @@ def distinctness(volume: np.ndarray, disparities=None) -> float:
         ds = np.arange(ds[0], ds[0] + D)
     rows = sampled_rows(H)
     agree, seen = np.zeros(rows.size, np.int64), np.zeros(rows.size, np.int64)
-    _row_agreement(v, ds.astype(np.int64), rows.astype(np.int64), RADIUS, agree, seen)
+    _row_agreement(v, ds.astype(np.int64), rows.astype(np.int64), radius, agree, seen)
     n = int(seen.sum())
     return float(agree.sum() / n) if n else 0.0
 
