@@ -211,8 +211,10 @@ def test_slic_after_its_background_warm_up_equals_slic_without():
 
 def test_kernels_load_from_the_cache_without_numbas_tables_and_compile_after_them(tmp_path):
     """A kernel read from numba's cache runs without numba's typing and lowering tables
-    (their modules stay unimported); a kernel compiled afterwards, calling it, has numba
-    set them up first and gives the right sums."""
+    (their modules stay unimported) and without its bitcode parsed, its symbols read from
+    its machine code (the same names as the bitcode's); a kernel compiled afterwards,
+    calling it, has numba set the tables up first, links against the bitcode parsed then,
+    and gives the right sums."""
     (tmp_path / "kern_c.py").write_text(textwrap.dedent("""
         import numpy as np
         from fusionstereo.matching.jit import njit
@@ -237,11 +239,21 @@ def test_kernels_load_from_the_cache_without_numbas_tables_and_compile_after_the
         import numpy as np
         import kern_c
         from fusionstereo.matching import jit
+        from fusionstereo.matching import objsyms
+        read, symbols = objsyms.defined_symbols, []
+        objsyms.defined_symbols = lambda data: symbols.append(read(data)) or symbols[-1]
         a = np.arange(10.0)
         first = kern_c.twice(a).tolist()
         tables = "numba.typed.typedlist" in sys.modules   # imported by numba's tables alone
         stats = jit.loaded_kernels()
         out = {"first": first, "tables": tables, "loads": stats["cache_loads"]}
+        library = next(iter(kern_c.twice.overloads.values())).library
+        out["unparsed"] = "_pending_bitcode" in library.__dict__
+        if not COMPILE and out["loads"]:     # the module for linking, parsed now: its symbols
+            module = library._shared_module
+            bitcode = {g.name for gs in (module.functions, module.global_variables)
+                       for g in gs if not g.is_declaration}
+            out["same_symbols"] = symbols == [bitcode]
         if COMPILE:
             import kern_d
             out["sum"] = kern_d.quadruple_sum(a)
@@ -250,9 +262,11 @@ def test_kernels_load_from_the_cache_without_numbas_tables_and_compile_after_the
         print(json.dumps(out))
     """
     run_python(code.replace("COMPILE", "False"), cwd=tmp_path)        # compiles twice, caches it
+    loaded = run_python(code.replace("COMPILE", "False"), cwd=tmp_path)
+    assert loaded["unparsed"] and loaded["same_symbols"], loaded
     got = run_python(code.replace("COMPILE", "True"), cwd=tmp_path)
     assert got["first"] == [2.0 * i for i in range(10)] and got["loads"] == 1
-    assert got["tables"] is False
+    assert got["tables"] is False and got["unparsed"]
     assert got["sum"] == 4.0 * 45 and got["compiled"] == 1 and got["tables_after"] is True
 
 

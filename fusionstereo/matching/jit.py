@@ -25,6 +25,8 @@ import sys
 import threading
 from types import ModuleType
 
+from . import objsyms
+
 _LOCK = threading.RLock()
 _PENDING: dict[str, list[Kernel]] = {}    # module name -> its kernels not yet bound
 _numba: ModuleType | None = None          # numba, once imported
@@ -157,6 +159,7 @@ def _set_up() -> ModuleType:
     _untime_llvm_lock()
     global _cache_class
     _cache_class = _loading_cache(rtsys)
+    _link_lazily(cpu_target.target_context.codegen())
     return numba
 
 
@@ -191,6 +194,59 @@ def _loading_cache(rtsys):
                 return self._load_overload(sig, target_context)
 
     return LoadingCache
+
+
+def _link_lazily(codegen) -> None:
+    """Have ``codegen`` read a cached kernel's symbols from its machine code, and parse the
+    bitcode stored beside it only when a compile links against it.
+
+    numba parses that bitcode on every load from its cache (an LLVM module for later
+    compiles to link, and the list of symbols the code defines), about half of a load's
+    time: 0.16 to 0.25 s of the 21 loads of a one-shot default match on a loaded host, 0.05
+    to 0.10 s without. The symbols are the object file's own (``objsyms``: the same names
+    as the bitcode's on every kernel of a default match); the module is parsed on first
+    use. Object files other than ELF64, or a numba whose library class lacks what this
+    calls, load as numba loads them."""
+    base = getattr(codegen, "_library_class", None)
+    engine = getattr(codegen, "_engine", None)
+    needed = ("_unserialize", "enable_object_caching", "_set_compiled_object",
+              "_finalize_final_module")
+    if (base is None or not hasattr(codegen, "create_library")
+            or not isinstance(getattr(engine, "_defined_symbols", None), set)
+            or not all(hasattr(base, m) for m in needed)
+            or isinstance(getattr(base, "_shared_module", None), property)):
+        return
+    import llvmlite.binding as ll  # deferred: numba's, imported by _set_up
+
+    class LazyLinkingLibrary(base):
+        @property
+        def _shared_module(self):
+            bitcode = self.__dict__.pop("_pending_bitcode", None)
+            if bitcode is not None:
+                self.__dict__["_parsed_shared_module"] = ll.parse_bitcode(bitcode)
+            return self.__dict__.get("_parsed_shared_module")
+
+        @_shared_module.setter
+        def _shared_module(self, module):
+            self.__dict__.pop("_pending_bitcode", None)
+            self.__dict__["_parsed_shared_module"] = module
+
+        @classmethod
+        def _unserialize(cls, codegen, state):
+            name, kind, data = state
+            symbols = objsyms.defined_symbols(data[0]) if kind == "object" else None
+            if symbols is None:
+                return super()._unserialize(codegen, state)
+            object_code, shared_bitcode = data
+            library = codegen.create_library(name)
+            library.enable_object_caching()
+            library._set_compiled_object(object_code)
+            library.__dict__["_pending_bitcode"] = shared_bitcode
+            library._finalize_final_module()
+            codegen._engine._defined_symbols |= symbols
+            return library
+
+    codegen._library_class = LazyLinkingLibrary
 
 
 def _dispatcher(numba, fn, options: dict):
