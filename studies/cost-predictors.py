@@ -2,6 +2,7 @@
 pipelines, on the tuning cells only.
 
     python studies/cost-predictors.py [--cache /tmp/cost-predictors] [--seeds 40]
+        [--rulebases A.toml,B.toml]
 
 Per cell (Motorcycle, the four shared Middlebury scenes and synthetic tuning scenes, seeds 1
 on, rendered as benchmarks/robustness.py renders its held-out ones, under noise-8, blur-2,
@@ -24,6 +25,11 @@ measured on the pair the costs score (the equaliser's views):
   second at least two disparities away) of the cost's scores, Hu and Mordohai's PKRN;
 - ``margin``: the mean winner margin (best score minus second best) of the scores.
 
+With ``--rulebases``, also bad1 of the default pipeline with each of those rule bases for
+its fuzzy fuser (cached by the file's content), and per rule base and condition the cells
+over the bound of issue 38 item 5 (0.5 point over the cell's best single cost) and the worst
+regret, real and synthetic apart.
+
 Prints, for the real and the synthetic cells apart, per predictor and condition how often
 the cost of its largest value (ties: the first of COSTS) is the cell's best single cost and
 the regret (bad1 of the chosen cost's pipeline over the best single's), mean and worst;
@@ -33,6 +39,7 @@ beside them each cost alone and one cost per condition. Every cell's figures are
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 from pathlib import Path
@@ -40,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from fusionstereo import get_registry
+from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.conditions import apply_named
 from fusionstereo.matching.io import atomic_path
 from fusionstereo.matching.metrics import evaluate_pair
@@ -54,6 +62,7 @@ SYNTHETIC = {"width": 320, "height": 240, "max_disparity": 40, "n_objects": 5}
 PREDICTORS = ["distinct", "sgm-volume-2", "sgm-volume-4", "sgm-views-2", "peak-ratio", "margin",
               "sgm-sub-2", "sgm-full", "lr-raw", "distinct-5", "distinct-15"]
 CONSENSUS = ["consensus-2", "consensus-full"]
+BOUND = 0.5     # points bad1 the default may lose to a cell's best single cost (issue 38 item 5)
 
 
 def single(cost: str) -> dict:
@@ -182,6 +191,42 @@ def measure(pair, reg, found: dict) -> dict:
     return found
 
 
+def rulebase_key(path: str) -> str:
+    """A rule base's cache key: its name and its content's sha1."""
+    return f"{Path(path).stem}:{hashlib.sha1(Path(path).read_bytes()).hexdigest()[:8]}"
+
+
+def defaults(pair, reg, found: dict, rulebases: list[str]) -> bool:
+    """bad1 of the default pipeline with each rule base ``found`` lacks, added to it (the
+    costs scored once for them all); whether any was measured."""
+    found.setdefault("default", {})
+    todo = [r for r in rulebases if rulebase_key(r) not in found["default"]]
+    cache = StageCache()
+    for r in todo:
+        config = get_registry().get("matcher", "fusion").default_pipeline()
+        config["fuser"] = {"plugin": "fuzzy", "rulebase": r}
+        found["default"][rulebase_key(r)] = evaluate_pair(Pipeline(config, reg, cache).run(pair).values,
+                                                          pair)["bad1"]
+    return bool(todo)
+
+
+def bound(rows: list[dict], rulebases: list[str]) -> None:
+    """Per rule base, condition and group: cells over BOUND of the cell's best single cost,
+    the worst regret and the mean bad1."""
+    for r in rulebases:
+        key = rulebase_key(r)
+        for group in ("real", "synthetic"):
+            chosen = [x for x in rows if (x["dataset"] == "synthetic") == (group == "synthetic")]
+            line = []
+            for cond in [*CONDITIONS, "all"]:
+                sub = [x for x in chosen if cond == "all" or x["condition"] == cond]
+                lost = np.array([x["default"][key] - min(x["bad1"].values()) for x in sub])
+                mean = np.mean([x["default"][key] for x in sub])
+                line.append(f"{cond} {int((lost > BOUND).sum())}/{len(sub)} over, worst "
+                            f"{lost.max():+.2f}, mean {mean:.2f}")
+            print(f"{key} {group}: " + "; ".join(line))
+
+
 def cells(reg, shared: Path, seeds: int):
     yield "motorcycle", reg.create("dataset", "motorcycle", {})
     yield "middlebury", reg.create("dataset", "middlebury", {"path": str(shared)})
@@ -237,7 +282,14 @@ def main() -> int:
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data" / "middlebury-2005"))
     ap.add_argument("--seeds", type=int, default=40)
     ap.add_argument("--only", default="", help="datasets to measure, comma-separated")
+    ap.add_argument("--rulebases", default="", help="rule bases (.toml) whose default "
+                    "pipelines to measure against the bound, comma-separated")
     args = ap.parse_args()
+    rulebases = [r for r in args.rulebases.split(",") if r]
+    for r in rulebases:
+        if not Path(r).is_file():
+            print(f"cost-predictors: --rulebases: no file {r!r}", file=sys.stderr)
+            return 2
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     reg = get_registry()
@@ -260,9 +312,22 @@ def main() -> int:
                     print(f"{label} {pid} {cond}: " + ", ".join(
                         f"{c} {found['bad1'][c]:.1f}" for c in COSTS), file=sys.stderr, flush=True)
                     complete = True
+                if complete and rulebases and not (args.only and label not in args.only.split(",")):
+                    if not all(rulebase_key(r) in found.get("default", {}) for r in rulebases):
+                        base = base or ds.load(pid)
+                        defaults(apply_named(base, cond, reg, dataset=ds, pair_id=pid), reg, found,
+                                 rulebases)
+                        with atomic_path(f) as tmp:
+                            Path(tmp).write_text(json.dumps(found))
+                        print(f"{label} {pid} {cond}: default " + ", ".join(
+                            f"{rulebase_key(r)} {found['default'][rulebase_key(r)]:.1f}"
+                            for r in rulebases), file=sys.stderr, flush=True)
                 if complete:
                     rows.append(found)
     summary(rows)
+    if rulebases:
+        bound([r for r in rows if all(rulebase_key(b) in r.get("default", {}) for b in rulebases)],
+              rulebases)
     return 0
 
 

@@ -53,10 +53,15 @@ COSTS = ["census", "zncc", "gradient-sad"]
 # each corner by what its rules read of the views, and its tuning cells
 CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
            "noisy": "noise is High and blur is Low and blocking is Low",
-           "blurred": "blur is High and blocking is Low",
+           "blurred": "blur is High and streak is Low and blocking is Low",
+           "streaked": "blur is High and streak is High and blocking is Low",
            "blocking": "blur is Low and blocking is High",
            "blurred-blocking": "blur is High and blocking is High"}
-GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motion-9"],
+# the clean corner keeps the centroid, rated, without a lean: the point this search chose on
+# paper-six's 11-20 of the five scenes (the lowest mean within the bound), which the default's
+# clean pairs are measured by; its cells are not run again
+CLEAN = (np.ones(3), 0.0, 0.0)
+GROUPS = {"noisy": ["noise-8"], "blurred": ["blur-2"], "streaked": ["motion-9"],
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
 # seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
@@ -65,7 +70,7 @@ GROUPS = {"clean": ["11-20"], "noisy": ["noise-8"], "blurred": ["blur-2", "motio
 # bad1, two cells over the bound; docs/fuzzy-fusion.md)
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
-SYNTHETIC_GROUPS = {"noisy": ["noise-8"]}
+SYNTHETIC_GROUPS = {c: GROUPS[c] for c in ("noisy", "blurred", "streaked", "blurred-blocking")}
 LEANS = (0.5, 1.0)        # the shares of a cost's weight that its distinct:COST Low takes
 BOUND = 0.5               # points bad1 a corner's vector may lose to a cell's best single cost
 COST_WEIGHT = 0.5      # the template's trust: a cost nobody learned weighs half the best
@@ -83,10 +88,10 @@ def mixture():
     more also leans on the pair's most distinct cost (``lean`` 0.5 and 1: a cost whose
     distinct:COST is Low loses that share of its weight)."""
     singles = [(1, 0, 0), (0, 1, 0), (0, 0, 1)]
-    rated = [*singles, (0.5, 0.5, 0), (0.5, 0, 0.5), (1 / 3, 1 / 3, 1 / 3)]
+    rated = [*singles, (0.5, 0.5, 0), (0.5, 0, 0.5), (0, 0.5, 0.5), (1 / 3, 1 / 3, 1 / 3)]
     points = ([(np.array(p, float), 0.0) for p in rated]
               + [(np.array(p, float), 1.0) for p in singles]
-              + [(np.array(p, float), 0.5) for p in ((1, 0, 0), (0.5, 0, 0.5))])
+              + [(np.array(p, float), 0.5) for p in ((1, 0, 0), (0, 1, 0), (0.5, 0, 0.5))])
     mixed = [(w, share) for w, share in points if np.count_nonzero(w) > 1]
     return ([(w, share, 0.0) for w, share in points]
             + [(w, share, lean) for lean in LEANS for w, share in mixed])
@@ -94,14 +99,12 @@ def mixture():
 
 def choose(bad: list[list[float]], points) -> int:
     """The point of the bound: per cell its regret (bad1 over the cell's best single-cost
-    pipeline: the points of one cost as it is); among the points within BOUND in every cell
-    the lowest mean, else the lowest worst regret. ``bad``: per point, its bad1 per cell."""
+    pipeline: the points of one cost as it is); the point with the fewest cells over BOUND,
+    then the lowest worst regret, then the lowest mean. ``bad``: per point, its bad1 per
+    cell (all the corner's cells, real and synthetic together)."""
     b = np.asarray(bad, float)
-    worst = regrets(b, points).max(axis=1)
-    within = np.flatnonzero(worst <= BOUND)
-    if within.size:
-        return int(within[np.argmin(b[within].mean(axis=1))])
-    return int(np.argmin(worst))
+    r = regrets(b, points)
+    return int(np.lexsort((b.mean(axis=1), r.max(axis=1), (r > BOUND).sum(axis=1)))[0])
 
 
 def regrets(bad: np.ndarray, points) -> np.ndarray:
@@ -156,9 +159,9 @@ def search(shared: Path, base: Path, folder: Path, log) -> dict:
     reg = get_registry()
     points = mixture()
     files = []
-    for k, (w, share, lean) in enumerate(points):   # each point as a rule base whose corners agree
+    for k, (w, share, lean) in enumerate(points):   # each point as a rule base whose degraded corners agree
         f = folder / f"point-{k}.toml"
-        write({c: (w / w.max(), share, lean) for c in CORNERS}, f, base)
+        write({c: CLEAN if c == "clean" else (w / w.max(), share, lean) for c in CORNERS}, f, base)
         files.append(str(f))
     bad = {c: [[] for _ in points] for c in GROUPS}
     for name, params, groups in (("motorcycle", {}, GROUPS),
@@ -238,7 +241,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         means = search(Path(args.shared), default, Path(tmp),
                        lambda line: print(line, file=sys.stderr, flush=True))
-    weights = {}
+    weights = {"clean": CLEAN}
     for corner, bad in means.items():
         k = choose(bad, points)
         weights[corner] = (points[k][0] / points[k][0].max(), points[k][1], points[k][2])

@@ -501,12 +501,16 @@ def test_strips_measure_each_cost_s_distinctness_once_on_the_first_strip(registr
 
 def test_strips_measure_the_pair_s_view_confidences_once(registry, monkeypatch):
     from fusionstereo_plugins.fuser import confidence
-    measured = []
-    real = confidence.view_confidence
+    measured, ratios = [], []
+    real, real_ratios = confidence.view_confidence, confidence.detail_ratios
     monkeypatch.setattr(confidence, "view_confidence",
-                        lambda kind, *views: measured.append(kind) or real(kind, *views))
+                        lambda kind, *views, **kw: measured.append(kind) or real(kind, *views, **kw))
+    monkeypatch.setattr(confidence, "detail_ratios",
+                        lambda view: ratios.append(view.shape) or real_ratios(view))
     pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
                                                     "seeds": [5]}).load("seed-5")
     cfg = registry.get("matcher", "fusion").default_pipeline()
     assert Pipeline(cfg, cache=StageCache(enabled=False), rows=17).run(pair).extras["strip_rows"] == 17
-    assert sorted(measured) == ["blocking", "blur", "noise"]     # once each, not once a strip
+    # once each, not once a strip; blur and streak from one reading of each whole view
+    assert sorted(measured) == ["blocking", "blur", "noise", "streak"]
+    assert ratios == [(90, 120)] * 2

@@ -16,7 +16,8 @@ from ..selector.sgm import right_winners
 
 WINDOW = ("texture", "saturation")
 CURVE = ("margin", "peak-ratio", "lr")
-VIEWS = ("noise", "blur", "blocking")
+VIEWS = ("noise", "blur", "blocking", "streak")
+BLUR_READINGS = ("blur", "streak")    # both from the views' detail_ratios, read once
 PAIR_CURVE = ("distinct",)      # one value per pair and cost, from the cost's own volume
 TEXTURE_SCALE = 0.02
 NOISE_SCALE = 4.0 / 255
@@ -57,6 +58,12 @@ def names() -> list[str]:
                       0.7 for a Gaussian of 2 pixels or a motion streak of 9 of one view, at
                       most 0.14 under the paper's exposure and illumination changes, noise
                       or JPEG on the tuning scenes.
+    ``streak``        how anisotropic the pair's blur difference is: the largest minus the
+                      smallest of the four per-direction readings whose largest is ``blur``
+                      (rows, columns, both diagonals), in [0, 1]: 0 alike in every direction,
+                      0.02 to 0.08 for a Gaussian of 2 pixels (with or without JPEG) and 0.12
+                      to 0.26 for a motion streak of 9 pixels on the tuning scenes; gains and
+                      offsets move it no more than they move blur.
     ``blocking``      how much more one view shows JPEG's 8 x 8 blocks than the other:
                       1 - exp(-|bR - bL| / 0.5), b a view's blockiness (``blockiness``): 0
                       alike, 0.8 for JPEG at quality 15 to 30 of one view; noise and blur
@@ -155,21 +162,35 @@ def blockiness(image: np.ndarray) -> float:
     return float(on / max(n_on, 1) / max(off, 1e-12) - 1.0)
 
 
-def view_confidence(kind: str, left: np.ndarray, right: np.ndarray) -> float:
-    """noise, blur or blocking of the pair: how far the two views differ in it, in [0, 1]."""
+def view_confidence(kind: str, left: np.ndarray, right: np.ndarray, ratios=None) -> float:
+    """noise, blur, blocking or streak of the pair: how far the two views differ in it, in
+    [0, 1]. ``ratios``: the views' ``detail_ratios`` (left, right) if already read."""
     if kind == "noise":
         return float(1.0 - np.exp(-abs(noise_level(right) - noise_level(left)) / NOISE_SCALE))
     if kind == "blocking":
         return float(1.0 - np.exp(-abs(blockiness(right) - blockiness(left)) / BLOCKING_SCALE))
-    return blur_apart(detail_ratios(left), detail_ratios(right))
+    a, b = (detail_ratios(left), detail_ratios(right)) if ratios is None else ratios
+    return blur_apart(a, b) if kind == "blur" else streak(a, b)
+
+
+def apart_by_direction(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per direction, 1 - the smaller excess of fine detail over the larger, from the views'
+    ``detail_ratios`` ``a`` and ``b``, in [0, 1]."""
+    lo, hi = np.minimum(a, b) - 1.0, np.maximum(a, b) - 1.0
+    apart = np.where(hi > 1e-9, 1.0 - np.maximum(lo, 0.0) / np.maximum(hi, 1e-9), 0.0)
+    return np.clip(apart, 0.0, 1.0)
 
 
 def blur_apart(a: np.ndarray, b: np.ndarray) -> float:
-    """The pair's blur confidence from its views' ``detail_ratios`` ``a`` and ``b``: 1 - the
-    smaller excess of fine detail over the larger, in the direction they differ most."""
-    lo, hi = np.minimum(a, b) - 1.0, np.maximum(a, b) - 1.0
-    apart = np.where(hi > 1e-9, 1.0 - np.maximum(lo, 0.0) / np.maximum(hi, 1e-9), 0.0)
-    return float(np.clip(apart.max(), 0.0, 1.0))
+    """The pair's blur confidence: its views apart in the direction they differ most."""
+    return float(apart_by_direction(a, b).max())
+
+
+def streak(a: np.ndarray, b: np.ndarray) -> float:
+    """The pair's streak confidence: the spread of its per-direction blur readings (a
+    Gaussian lowers the detail alike in every direction, a motion streak most along it)."""
+    apart = apart_by_direction(a, b)
+    return float(apart.max() - apart.min())
 
 
 def _box_mean(x: np.ndarray, r: int) -> np.ndarray:

@@ -25,6 +25,7 @@ class FuzzyFuser(Fuser):
     copy of its ``COST`` rules (with a note), and rules on costs the pipeline lacks are left
     out (``following``). ``inputs`` instead name the rule base's inputs in its order: cost
     labels, or confidences (``texture``, ``saturation``, ``noise``, ``blur``, ``blocking``,
+    ``streak``,
     ``margin:COST``, ``peak-ratio:COST``, ``lr:COST``; see docs/conventions.md). A rule base
     whose rules read one score each, joined by the product to confidences, is rated exactly
     at a few multiply-adds per voxel and score (``fuzzy.rated``). Else the first output of the rule base is the fused score: rated
@@ -87,6 +88,7 @@ class FuzzyFuser(Fuser):
                     f"({', '.join(v.name for v in system.inputs)}); inputs names {len(names)}")
         views = []          # the grey views, converted once for all the pair's confidences
         self._shares = None     # the costs' distinctness, measured once a call
+        self._ratios = None     # the views' detail ratios, read once a call
         # the costs' distinct:COST last, and measured only where a rule reading it can fire
         late = [i for i, n in enumerate(names) if n.split(":", 1)[0] in confidence.PAIR_CURVE]
         known = {i: self._input(n, scores, context, where, views)
@@ -137,7 +139,11 @@ class FuzzyFuser(Fuser):
         else:
             if not views:     # the pair's: in strips too, the whole views
                 views += [confidence.luma(v) for v in context.whole()]
-            value = confidence.view_confidence(name, *views)
+            if name in confidence.BLUR_READINGS and self._ratios is None:
+                # blur and streak read the same detail ratios: once a call (a pair)
+                self._ratios = self._pair_confidence("detail-ratios", context, views, lambda: tuple(
+                    confidence.detail_ratios(v) for v in views))
+            value = confidence.view_confidence(name, *views, ratios=self._ratios)
         if context is not None and context.pair is not None:
             values[name] = value
         return value
