@@ -1,6 +1,6 @@
 """The training recipe of the rule base fusion-learned (plugins/rulebase/fusion-learned.toml).
 
-    python studies/learn-fusion.py [--out plugins/rulebase/fusion-learned.toml]
+    python studies/learn-fusion.py [--out plugins/rulebase/fusion-learned.toml] [--cache DIR]
     python studies/learn-fusion.py --figures docs/figures      # its surfaces, nothing learned
 
 fusion-learned rates each cost by fusion-rated's rating (steep at both ends), or as it is,
@@ -8,24 +8,26 @@ and averages the ratings weighted by how far each cost is trusted in the pair: i
 the cost's term and how the two views differ, so that each corner has its own weights, the
 rule weights of that corner's rules. The corners, while the pair's ``blocking`` (one view
 shows JPEG's blocks) is Low: noise Low and blur Low (clean), noise High and blur Low (noisy),
-blur High (blurred: a blurred view also reads as less noisy, so noise does not split it);
-and two where blocking is High (JPEG's blocks also read as noise: blocking tells them
-apart), split by blur (a blurred pair's views reach the costs equalised by the default's
-``defocus``, JPEG's alone do not). This recipe learns the weights from ground truth on the tuning data only:
-Motorcycle and the four shared Middlebury scenes (never the held-out seeds), after the whole
-pipeline (SGM and the refiners): per corner, every point of a mixture design over census,
-zncc and gradient-sad (``mixture``: each cost alone, rated and as it is, census's halves
-with each other cost, the centroid, and two points half rated, half as it is; each point of
-two costs or more also with a lean of 0.5 and 1 on the pair's most distinct cost, its rules
-split by ``distinct:COST``) runs the default pipeline on the corner's cells. The
-bound of item 5 is the objective: per cell a point's regret is its bad1 over the best
-single-cost pipeline of the cell (a cost as it is: the points of one cost, not rated); among
-the points within 0.5 point in every cell the one of lowest mean bad1, else the one of lowest
-worst regret (rule weights: the point over its largest weight). The corners' cells, on each
-of the five scenes: paper-six's 11-20 (clean); noise-8 (noisy, and on 12 synthetic tuning
-scenes, seeds 1 to 12); blur-2 and motion-9 (blurred: blur reads 0.55 to 0.71 on them,
-0.40 to 0.47 on blur-jpeg, at most 0.14 on every other tuning cell); jpeg-15 (blocking
-High, blur Low) and blur-jpeg (blocking High, blur mostly High).
+blur High (a blurred view also reads as less noisy, so noise does not split it) split by the
+pair's ``streak`` into blurred (streak Low: a Gaussian, alike in every direction) and
+streaked (streak High: a motion streak); and two where blocking is High (JPEG's blocks also
+read as noise: blocking tells them apart), split by blur (a blurred pair's views reach the
+costs equalised by the default's ``defocus``, JPEG's alone do not; no tuning cell streaks a
+JPEG view, so streak does not split that corner). This recipe learns the weights from
+ground truth on the tuning data only: Motorcycle, the four shared Middlebury scenes and
+synthetic tuning scenes (seeds 1 to 12; the held-out ones are seeds 101 on), after the whole
+pipeline (the equaliser, SGM and the refiners): per degraded corner, every point of a
+mixture design over census, zncc and gradient-sad (``mixture``) runs the default pipeline on
+the corner's cells. The bound of item 5 is the objective: per cell a point's regret is its
+bad1 over the best single-cost pipeline of the cell (a cost as it is: the points of one
+cost, not rated); over ALL the corner's cells, real and synthetic together, the point with
+the fewest cells over 0.5 point wins, then the lowest worst regret, then the lowest mean
+bad1 (rule weights: the point over its largest weight). The corners' cells, on each of the
+five scenes and the twelve synthetic ones: noise-8 (noisy); blur-2 (blurred: blur 0.55 to
+0.76, streak at most 0.08); motion-9 (streaked: blur 0.55 to 0.65, streak 0.12 to 0.26);
+jpeg-15 (blocking High, blur Low; the five scenes only) and blur-jpeg (blocking High, blur
+mostly High; streak at most 0.08). The clean corner keeps its point (``CLEAN``): it is not
+searched again, so the default's clean pairs are rated as before.
 NMI is left out: alone at the default's 3 x 3 windows it is 66 to 76 % bad1 on the degraded
 Motorcycle cells (the best single cost 17 to 42 %), and its histograms are the slowest cost.
 About 10 minutes on two cores (loaded by other work), 1.2 GB.
@@ -34,6 +36,8 @@ from __future__ import annotations
 
 import argparse
 import copy
+import hashlib
+import json
 import sys
 import tempfile
 from pathlib import Path
@@ -64,10 +68,9 @@ CLEAN = (np.ones(3), 0.0, 0.0)
 GROUPS = {"noisy": ["noise-8"], "blurred": ["blur-2"], "streaked": ["motion-9"],
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
-# seeds 1 to 12 (the held-out scenes are seeds 101 on): the noisy corner's cells, where the
-# best single cost changes from scene to scene between census and gradient-sad (in the other
-# degraded corners too, they made the 25 degraded tuning cells worse: 27.30 against 27.03 %
-# bad1, two cells over the bound; docs/fuzzy-fusion.md)
+# seeds 1 to 12 (the held-out scenes are seeds 101 on), in every degraded corner but JPEG
+# alone: where the best single cost changes from scene to scene (census, zncc, gradient-sad)
+# five real scenes are too few to choose a corner's point on
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
 SYNTHETIC_GROUPS = {c: GROUPS[c] for c in ("noisy", "blurred", "streaked", "blurred-blocking")}
@@ -81,10 +84,10 @@ LINEAR = {"Poor": "Poor", "Weak": "Weak-linear", "Strong": "Strong-linear", "Exc
 
 def mixture():
     """The mixture design, (weights, share taken as it is, lean) per point. Rated: each cost
-    alone, census's halves with zncc and with gradient-sad (the edges of the simplex that
-    census, the best single cost under degradation, spans) and the centroid; as it is: each
-    cost alone (the single-cost pipelines each cell's bound is taken from); half rated, half
-    as it is: census alone, and census's half with gradient-sad. Each point of two costs or
+    alone, the halves of each two costs (the simplex's edges) and the centroid; as it is:
+    each cost alone (the single-cost pipelines each cell's bound is taken from); half rated,
+    half as it is: census alone, zncc alone (the best single cost under most blur-2 cells)
+    and census's half with gradient-sad. Each point of two costs or
     more also leans on the pair's most distinct cost (``lean`` 0.5 and 1: a cost whose
     distinct:COST is Low loses that share of its weight)."""
     singles = [(1, 0, 0), (0, 1, 0), (0, 0, 1)]
@@ -154,8 +157,22 @@ def pipeline(rulebase: str) -> dict:
     return config
 
 
-def search(shared: Path, base: Path, folder: Path, log) -> dict:
-    """bad1 of every mixture point in every corner's cells: corner -> per point, per cell."""
+def cell_key(pair, seen, config: dict) -> str:
+    """What a point's bad1 on a cell follows from, hashed: the pair (its views, ground truth
+    and disparities), the views the equalisers give the costs (so a change of the equalisers
+    that leaves the cell's views as they were keeps its figures) and the other stages."""
+    h = hashlib.sha1(json.dumps({k: v for k, v in config.items() if k not in ("equaliser", "fuser")},
+                                sort_keys=True).encode())
+    for a in (pair.left, pair.right, pair.gt, seen.left, seen.right):
+        h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
+    h.update(repr(pair.disparities).encode())
+    return h.hexdigest()[:16]
+
+
+def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None = None) -> dict:
+    """bad1 of every mixture point in every corner's cells: corner -> per point, per cell.
+    ``cache_dir``: each cell's figures by ``cell_key`` and point (its rules' sha1), read
+    back where a cell and a point were measured before."""
     reg = get_registry()
     points = mixture()
     files = []
@@ -174,9 +191,20 @@ def search(shared: Path, base: Path, folder: Path, log) -> dict:
                 for cond in conds:
                     pair = apply_named(base_pair, cond, reg, dataset=ds, pair_id=pid)
                     cache = StageCache()        # the costs once per cell, for every point
+                    held, found = None, {}
+                    if cache_dir is not None:
+                        first = Pipeline(pipeline(files[0]), reg, cache)
+                        held = cache_dir / f"{cell_key(pair, first.equalise(pair), pipeline(''))}.json"
+                        found = json.loads(held.read_text()) if held.exists() else {}
                     for k, f in enumerate(files):
-                        disp = Pipeline(pipeline(f), reg, cache).run(pair).values
-                        bad[corner][k].append(evaluate_pair(disp, pair)["bad1"])
+                        rules = hashlib.sha1(Path(f).read_bytes()).hexdigest()[:16]
+                        if rules not in found:
+                            disp = Pipeline(pipeline(f), reg, cache).run(pair).values
+                            found[rules] = evaluate_pair(disp, pair)["bad1"]
+                        bad[corner][k].append(found[rules])
+                    if held is not None:
+                        with atomic_path(held) as tmp:
+                            Path(tmp).write_text(json.dumps(found))
                     log(f"{pid} {cond}: " + ", ".join(f"{bad[corner][k][-1]:.1f}" for k in range(len(points))))
     return bad
 
@@ -231,6 +259,8 @@ def main() -> int:
     default = ROOT / "plugins" / "rulebase" / "fusion-learned.toml"
     ap.add_argument("--out", default=str(default))
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data" / "middlebury-2005"))
+    ap.add_argument("--cache", default="", help="keep each cell's figures in this folder "
+                    "and read them back where the cell's views and stages are as they were")
     ap.add_argument("--figures", default="", help="write the rule base's surfaces and trust "
                     "shares in this folder (and learn nothing)")
     args = ap.parse_args()
@@ -239,18 +269,22 @@ def main() -> int:
         return 0
     points = mixture()
     with tempfile.TemporaryDirectory() as tmp:
+        if args.cache:
+            Path(args.cache).mkdir(parents=True, exist_ok=True)
         means = search(Path(args.shared), default, Path(tmp),
-                       lambda line: print(line, file=sys.stderr, flush=True))
+                       lambda line: print(line, file=sys.stderr, flush=True),
+                       Path(args.cache) if args.cache else None)
     weights = {"clean": CLEAN}
     for corner, bad in means.items():
         k = choose(bad, points)
         weights[corner] = (points[k][0] / points[k][0].max(), points[k][1], points[k][2])
         b = np.asarray(bad)
-        regret = regrets(b, points).max(axis=1)
-        print(f"{corner}: " + ", ".join(
+        r = regrets(b, points)
+        regret, over = r.max(axis=1), (r > BOUND).sum(axis=1)
+        print(f"{corner} ({b.shape[1]} cells): " + ", ".join(
             f"({', '.join(f'{x:.2f}' for x in p)}; {share:g} as it is; lean {lean:g}) mean "
-            f"{b[j].mean():.2f} worst {regret[j]:+.2f}" for j, (p, share, lean) in enumerate(points))
-            + f"; chosen {k}", flush=True)
+            f"{b[j].mean():.2f} worst {regret[j]:+.2f} over {over[j]}"
+            for j, (p, share, lean) in enumerate(points)) + f"; chosen {k}", flush=True)
     write(weights, Path(args.out), default)
     print(f"wrote {args.out}")
     return 0

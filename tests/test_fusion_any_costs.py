@@ -72,7 +72,7 @@ def test_following_cuts_and_copies():
     base = fuzzy.load("fusion-learned")
     two, unrated = following.following(base, ["census", "sad"], "test")
     names = [v.name for v in two.inputs]
-    assert unrated == ["sad"] and names == ["census", "noise", "blur", "blocking", "distinct:census", "sad"]
+    assert unrated == ["sad"] and names == ["census", "noise", "blur", "blocking", "streak", "distinct:census", "sad"]
     # census keeps its rules, sad gets the template's, the other costs' are gone
     def count(system, name):
         i = [v.name for v in system.inputs].index(name)

@@ -62,3 +62,21 @@ def test_a_doubt_is_said_once_on_stderr(capsys):
     check_fit(dead, "fuser 'fuzzy'")
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("fusionstereo: warning: fuser 'fuzzy': rule base 't'")
+
+
+def test_a_rule_of_narrow_terms_on_many_inputs_fires_at_its_peak():
+    """Six inputs, a rule reading a term 0.1 wide on each (a uniform sample of the
+    six-dimensional range lands in it once in a million): it fires where each term peaks,
+    so it is not said to be dead; a term wholly beyond the range still is."""
+    def system(last):
+        inputs = "".join(
+            f"[Input{k}]\nName='x{k}'\nRange=[0 1]\nNumMFs=2\nMF1='wide':'trimf',[-1 0 2]\n"
+            f"MF2='narrow':'trimf',[{last if k == 6 else 0.85} {last + 0.05 if k == 6 else 0.9} "
+            f"{last + 0.1 if k == 6 else 0.95}]\n" for k in range(1, 7))
+        text = ("[System]\nName='n'\nType='sugeno'\nNumInputs=6\nNumOutputs=1\nNumRules=3\n"
+                + inputs + "[Output1]\nName='o'\nRange=[0 1]\nNumMFs=2\nMF1='lo':'constant',[0]\n"
+                "MF2='hi':'constant',[1]\n[Rules]\n1 1 1 1 1 1, 1 (1) : 1\n2 2 2 2 2 2, 2 (1) : 1\n"
+                "2 0 0 0 0 0, 2 (1) : 1\n")
+        return fuzzy.read_fis(Path("n.fis"), text)
+    assert fit_problems(system(0.85)) == ([], [])
+    assert fit_problems(system(1.5)) == ([], ["rule 2 of 3 never fires for inputs in [0, 1]"])

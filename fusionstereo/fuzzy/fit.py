@@ -34,6 +34,21 @@ def _grid(n: int, lo: float, hi: float, seed: int = 0) -> list[np.ndarray]:
     return [pts[:, i] for i in range(n)]
 
 
+def _rule_peaks(system, lo: float, hi: float) -> list[np.ndarray]:
+    """Per rule, the point where each input it reads is where its term (hedged, or its
+    complement for NOT) is largest on a fine axis of [lo, hi], the other inputs at the middle:
+    an AND rule is strongest there, which a uniform sample misses when a rule reads many
+    narrow terms (the columns of one array per input, as ``_grid``'s)."""
+    axis = np.linspace(lo, hi, 201)
+    pts = np.full((len(system.rules), len(system.inputs)), (lo + hi) / 2)
+    for r, rule in enumerate(system.rules):
+        for i, t in enumerate(rule.antecedent):
+            if t:
+                d = np.asarray(system.inputs[i].terms[abs(t) - 1].degree(axis), float) ** rule.hedge(i)
+                pts[r, i] = axis[np.argmax(1.0 - d if t < 0 else d)]
+    return [pts[:, i] for i in range(len(system.inputs))]
+
+
 def fit_problems(system, lo: float = 0.0, hi: float = 1.0) -> tuple[list[str], list[str]]:
     """(reasons to refuse, warnings) for ``system`` fed inputs in [lo, hi]."""
     refuse, warn = [], []
@@ -47,7 +62,8 @@ def fit_problems(system, lo: float = 0.0, hi: float = 1.0) -> tuple[list[str], l
                         f"{hi:g}] is {100 * (hi - lo) / (b - a):.0f} %")
     if refuse:
         return refuse, warn
-    grid = _grid(len(system.inputs), lo, hi)
+    grid = [np.concatenate(c) for c in zip(_grid(len(system.inputs), lo, hi),
+                                           _rule_peaks(system, lo, hi))]
     peak = system.firing(grid).max(axis=1)
     dead = [str(r + 1) for r, p in enumerate(peak) if not p >= NEVER]
     if len(dead) == len(system.rules):
