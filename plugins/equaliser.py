@@ -18,7 +18,8 @@ import numpy as np
 
 from fusionstereo import Equaliser, Param, grey, hookimpl
 
-from .fuser.confidence import DETAIL_MARGIN, blur_apart, detail_ratios
+from .fuser.confidence import (DETAIL_MARGIN, blur_apart, detail_ratios, noise_level,
+                               view_confidence)
 
 # variances (pixels^2) along a direction at which the sharper view's detail ratios are read
 # when the blur is estimated; read between them linearly, beyond the last not at all
@@ -94,14 +95,20 @@ def blur(image: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return cv2.filter2D(image, -1, gaussian_kernel(cov), borderType=cv2.BORDER_REFLECT)
 
 
+def gate(measure: str, default: float) -> Param:
+    """The ``below`` parameter of an equaliser that leaves a pair alone up to ``default`` of
+    the pair's ``measure`` confidence."""
+    return Param(float, default, f"the pair's {measure} confidence (docs/conventions.md) up "
+                 "to which the views are left as they are (1: always)", min=0.0, max=1.0)
+
+
 class Defocus(Equaliser):
     """Blurs the sharper view of a pair to the blurrier one's detail, per direction."""
 
     name = "defocus"
     summary = "blur the sharper view to the blurrier one's detail (Gaussian or motion blur)"
     parameters = {
-        "below": Param(float, 0.2, "the pair's blur confidence (docs/conventions.md) up to "
-                       "which the views are left as they are (1: always)", min=0.0, max=1.0),
+        "below": gate("blur", 0.2),
         "rows": Param(float, 0.5, "share of the rows, the middle ones, that the blur is "
                       "checked and estimated on", min=0.05, max=1.0),
     }
@@ -120,6 +127,71 @@ class Defocus(Equaliser):
         return (left, blur(sharp, cov)) if swap else (blur(sharp, cov), right)
 
 
+
+# ---------------------------------------------------------------------------------------
+# denoise: a pair whose views differ in noise
+
+
+def excess_noise(left: np.ndarray, right: np.ndarray) -> tuple[float, bool]:
+    """(sigma, right_noisier): the standard deviation (grey levels in [0, 1]) of the noise
+    the noisier view carries beyond the other's, sqrt(sN^2 - sC^2) of the views' Immerkaer
+    estimates (``confidence.noise_level``): the texture both views share reads alike in both
+    and cancels, so the difference is the added noise; a gain and an offset of a view leave
+    it (an offset has no Laplacian; a gain scales the texture of one view only, which the
+    square difference takes as a little noise)."""
+    sl, sr = noise_level(left), noise_level(right)
+    hi, lo = max(sl, sr), min(sl, sr)
+    return float(np.sqrt(max(hi * hi - lo * lo, 0.0))), sr > sl
+
+
+def smooth(image: np.ndarray, sigma: float, method: str, strength: float) -> np.ndarray:
+    """``image`` smoothed against noise of ``sigma`` (grey levels in [0, 1]), float32 in
+    [0, 1] of its shape: OpenCV's bilateral filter (5 x 5, spatial sigma 1.5 pixels) of range
+    sigma ``strength`` x ``sigma`` (a step of the scene larger than that is kept), its
+    non-local means (8-bit) of h = ``strength`` x ``sigma``, or a Gaussian whose width
+    takes white noise's deviation down by ``strength``."""
+    img = np.ascontiguousarray(image, np.float32)
+    if method == "bilateral":
+        out = cv2.bilateralFilter(img, 5, float(strength * sigma), 1.5,
+                                  borderType=cv2.BORDER_REFLECT)
+    elif method == "nlm":
+        u8 = np.clip(img * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        h = float(strength * sigma * 255.0)
+        out = (cv2.fastNlMeansDenoisingColored(u8, None, h, h, 3, 9) if img.ndim == 3
+               else cv2.fastNlMeansDenoising(u8, None, h, 3, 9)).astype(np.float32) / 255.0
+    else:
+        # a Gaussian of width s keeps 1 / (2 sqrt(pi) s) of white noise's deviation
+        s = max(float(strength) / (2.0 * np.sqrt(np.pi)), 0.3)
+        out = cv2.GaussianBlur(img, (0, 0), s, borderType=cv2.BORDER_REFLECT)
+    return np.clip(out, 0.0, 1.0).astype(np.float32)
+
+
+class Denoise(Equaliser):
+    """Smooths the noisier view of a pair against the noise it carries beyond the other's."""
+
+    name = "denoise"
+    summary = "smooth the noisier view against its excess noise (bilateral, NLM or Gaussian)"
+    parameters = {
+        "below": gate("noise", 0.5),
+        "method": Param(str, "bilateral", "the smoothing: bilateral, nlm (non-local means) "
+                        "or gaussian", choices=("bilateral", "nlm", "gaussian")),
+        "strength": Param(float, 3.0, "the bilateral range and NLM's h in units of the "
+                          "excess noise's sigma; the Gaussian's reduction of it", min=0.1, max=10.0),
+        "both": Param(bool, False, "smooth the other view the same way too (false: the "
+                      "noisier view alone)"),
+    }
+
+    def equalise(self, left, right):
+        if view_confidence("noise", left, right) <= self.below:
+            return None
+        sigma, right_noisier = excess_noise(left, right)
+
+        def view(image, noisier):
+            return smooth(image, sigma, self.method, self.strength) if noisier or self.both else image
+        return view(left, not right_noisier), view(right, right_noisier)
+
+
 @hookimpl
 def register_equalisers(register):
     register(Defocus)
+    register(Denoise)

@@ -24,12 +24,13 @@ from fusionstereo.matching.pipeline import Pipeline, describe, validate_pipeline
 # preset ``mean``), 14.51 % with census and zncc rated by fusion-rated (the former default,
 # benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 27.03 % against 29.57
 # and 32.34 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md), where a blurrier
-# view's pair reaches the costs equalised (defocus: the sharper view blurred to match).
+# view's pair reaches the costs equalised (defocus: the sharper view blurred to match), and
+# a noisier view's smoothed against its excess noise (denoise).
 DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-learned"}
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},
-    "equaliser": {"plugin": "defocus"},
+    "equaliser": [{"plugin": "defocus"}, {"plugin": "denoise"}],
     "costs": {"census": {}, "zncc": {}, "gradient-sad": {}},
     "fuser": DEFAULT_FUSER,
     "selector": {"plugin": "sgm", "uniqueness": 25.0},
@@ -117,8 +118,12 @@ class Fusion(Matcher):
     parameters = {
         key: Param(list if key == "refiners" else dict, copy.deepcopy(DEFAULT_PIPELINE.get(key)),
                    f"pipeline {key} (docs/study-files.md)", nullable=True)
-        for key in ("support", "segmenter", "equaliser", "costs", "fuser", "selector", "refiners")
+        for key in ("support", "segmenter", "costs", "fuser", "selector", "refiners")
     }
+    # a table, or a list of tables run in order: its shape is checked with the pipeline
+    parameters["equaliser"] = Param(object, copy.deepcopy(DEFAULT_PIPELINE["equaliser"]),
+                                    "pipeline equaliser: a table or a list of tables, in order "
+                                    "(docs/study-files.md)", nullable=True)
     parameters["confidence"] = Param(dict, None, "how the per-pixel confidence is combined: "
                                      "{rulebase = NAME, mf = ..., enabled = true} "
                                      "(docs/confidence.md); none: confidence-3", nullable=True)
@@ -136,9 +141,11 @@ class Fusion(Matcher):
         spec = validate_pipeline(config, registry or get_registry(), "pipeline")
         used = {("cost", name) for name, _ in spec["costs"].values()}
         used |= {("refiner", name) for name, _ in spec["refiners"]}
-        for kind in ("segmenter", "equaliser", "fuser", "selector"):
+        for kind in ("segmenter", "fuser", "selector"):
             if spec[kind] is not None:
                 used.add((kind, spec[kind][0]))
+        eq = spec["equaliser"]
+        used |= {("equaliser", name) for name, _ in (eq if isinstance(eq, list) else [eq] if eq else [])}
         return used
 
     @staticmethod

@@ -4,7 +4,7 @@ A pipeline is described by a table (the ``[pipeline]`` table of a study or confi
 
     support   = { mode = "segments" | "pixels", radius = 4, bounded = true, min_overlap = 0.5 }
     segmenter = { plugin = "...", ...parameters }          # optional in pixel mode
-    equaliser = { plugin = "...", ... }                    # optional: the views the costs see
+    equaliser = { plugin = "...", ... }       # optional: the views the costs see (a list: in order)
     costs     = { name = { plugin = "...", ...parameters } } # plugin defaults to the name
     fuser     = { plugin = "...", ... }                      # optional: each cost its own input
     selector  = { plugin = "...", ... }                      # default: argmax
@@ -71,7 +71,8 @@ def describe(spec: dict) -> dict:
         return None if named is None else {"plugin": named[0], **named[1]}
 
     out = {"support": dict(spec["support"]), "segmenter": table(spec["segmenter"]),
-           "equaliser": table(spec["equaliser"]),
+           "equaliser": ([table(named) for named in spec["equaliser"]]
+                         if isinstance(spec["equaliser"], list) else table(spec["equaliser"])),
            "costs": {label: table(named) for label, named in spec["costs"].items()},
            "fuser": table(spec["fuser"]), "selector": table(spec["selector"]),
            "refiners": [table(named) for named in spec["refiners"]]}
@@ -105,7 +106,10 @@ def validate_pipeline(config: dict, registry: Registry, where: str = "pipeline")
     if out["support"]["mode"] == "segments" and out["segmenter"] is None:
         raise ParameterError(f"{where}: support mode 'segments' needs a segmenter")
     eq = config.get("equaliser")
-    out["equaliser"] = None if eq is None else stage("equaliser", eq, f"{where}.equaliser")
+    if isinstance(eq, list):        # several, each on the views the one before it gave
+        out["equaliser"] = [stage("equaliser", t, f"{where}.equaliser[{i}]") for i, t in enumerate(eq)]
+    else:
+        out["equaliser"] = None if eq is None else stage("equaliser", eq, f"{where}.equaliser")
     costs = config.get("costs")
     if not isinstance(costs, dict) or not costs:
         raise ParameterError(f"{where}.costs: expected a table of one or more costs")
@@ -185,7 +189,9 @@ class Pipeline:
 
         self.support = spec["support"]
         self.segmenter = None if spec["segmenter"] is None else build("segmenter", spec["segmenter"])
-        self.equaliser = None if spec["equaliser"] is None else build("equaliser", spec["equaliser"])
+        eq = spec["equaliser"]
+        self.equalisers = [build("equaliser", named) for named in
+                           ([] if eq is None else eq if isinstance(eq, list) else [eq])]
         self.costs = {label: build("cost", named) for label, named in spec["costs"].items()}
         self.fuser = None if spec["fuser"] is None else build("fuser", spec["fuser"])
         self.selector = build("selector", spec["selector"])
@@ -197,9 +203,12 @@ class Pipeline:
 
     # -- stages -----------------------------------------------------------------------
     def equalise(self, pair: StereoPair) -> StereoPair:
-        """The pair the costs score: the equaliser's views where it changes them, else
-        ``pair`` itself (so its key, and the scores cached under it, stay the same)."""
-        views = None if self.equaliser is None else self.equaliser.equalise(pair.left, pair.right)
+        """The pair the costs score: the equalisers' views, each equaliser in order on the
+        views the one before it gave, where they change them; else ``pair`` itself (so its
+        key, and the scores cached under it, stay the same)."""
+        views = None
+        for eq in self.equalisers:
+            views = eq.equalise(*(views or (pair.left, pair.right))) or views
         if views is None:
             return pair
         return StereoPair(*views, pair.disparities, name=pair.name)
@@ -357,7 +366,7 @@ class Pipeline:
         ds = np.arange(pair.disparities[0], pair.disparities[1] + 1)
         rows = self.strip_rows(pair, support)
         seen = self.equalise(pair)
-        if self.equaliser is not None:
+        if self.equalisers:
             lap("equalise")
         eight = self.costs8(seen, support)
         if eight is not None:
