@@ -10,7 +10,7 @@ code first. Targets: the default at most 10 x (aim 5 x), the real-time preset 1.
 the paper-style pipeline (SLIC 800, ncc + nmi + gradient-sad, the fuzzy selector) 5 x, each
 cost in segment and pixel mode 1.5 x (nmi 3 x), each shipped fusion rule base's fuse step
 1.5 x the weighted sum's; also the segmenters beside scikit-image's and two threads against
-one, and the equaliser on a clean and a degraded pair. Figures go to
+one, and the equalisers on a clean and a degraded pair. Figures go to
 benchmarks/results/bench_core.json.
 """
 from __future__ import annotations
@@ -84,16 +84,19 @@ def fuzzy_fuser(b, reg, support, rulebase, inputs, repeats=None):
 
 
 def equaliser_rows(b, reg, pair) -> None:
-    """The default's equaliser (``defocus``) on Motorcycle: a clean pair (the check alone, on
-    half the rows), under blur-2 (the blur estimated and the sharper view blurred) and under
-    noise-8 (the check alone), each x SGBM on the repeat's clean pair."""
-    eq = reg.create("equaliser", "defocus")
-    r, s, _ = b.ratio(lambda p: eq.equalise(p.left, p.right))
-    b.line("equaliser defocus, a clean pair", r, s)
-    for cond in ("blur-2", "noise-8"):
-        deg = apply_named(pair, cond, reg)
-        r, s, _ = b.ratio(lambda p, d=deg: eq.equalise(d.left, d.right))
-        b.line(f"equaliser defocus, {cond}", r, s)
+    """The default's equalisers on Motorcycle, each x SGBM on the repeat's clean pair:
+    ``defocus`` on a clean pair (the check alone, on half the rows), under blur-2 (the blur
+    estimated and the sharper view blurred) and under noise-8 (the check alone); ``denoise``
+    on a clean pair (its check) and under noise-8 (the noise estimated and the noisier view
+    smoothed)."""
+    for name, conds in (("defocus", ("blur-2", "noise-8")), ("denoise", ("noise-8",))):
+        eq = reg.create("equaliser", name)
+        r, s, _ = b.ratio(lambda p: eq.equalise(p.left, p.right))
+        b.line(f"equaliser {name}, a clean pair", r, s)
+        for cond in conds:
+            deg = apply_named(pair, cond, reg)
+            r, s, _ = b.ratio(lambda p, d=deg: eq.equalise(d.left, d.right))
+            b.line(f"equaliser {name}, {cond}", r, s)
 
 
 class Bench:

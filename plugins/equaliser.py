@@ -10,6 +10,9 @@ along one direction) are both matched. A pair whose ``blur`` confidence reads at
 ``below`` (0.2, where the fuser's blur High begins to rise; the paper's exposure and
 illumination changes, noise and JPEG read at most 0.14 on the tuning scenes) is handed back
 as it is, after a check of about 8 ms on Motorcycle (0.07 x SGBM).
+
+``denoise`` smooths the noisier view of a pair whose ``noise`` confidence reads above 0.5
+by a bilateral filter whose range follows the noise it carries beyond the other view's.
 """
 from __future__ import annotations
 
@@ -167,7 +170,14 @@ def smooth(image: np.ndarray, sigma: float, method: str, strength: float) -> np.
 
 
 class Denoise(Equaliser):
-    """Smooths the noisier view of a pair against the noise it carries beyond the other's."""
+    """Smooths the noisier view of a pair against the noise it carries beyond the other's.
+
+    Only a pair whose ``noise`` confidence reads above ``below`` (0.5: 0.62 to 0.66 under
+    noise-8 on the tuning scenes, at most 0.43 under the other degradations and the paper's
+    changes there) is touched; a bilateral filter of range 3 x the excess noise's sigma then
+    takes most of the noise off that view and keeps the scene's larger steps. The other
+    view is left as it is: smoothing it the same way too (``both``) lowered bad1 less on
+    the tuning cells, and so did a Gaussian or non-local means (docs/fuzzy-fusion.md)."""
 
     name = "denoise"
     summary = "smooth the noisier view against its excess noise (bilateral, NLM or Gaussian)"

@@ -117,7 +117,7 @@ def test_study_files_doc_lists_each_stage_s_default(default):
             (ROOT / "docs" / "study-files.md").read_text().splitlines() if line.startswith("| `")}
     for key in KEYS:
         stage = default[key]
-        names = ([t["plugin"] for t in stage] if key == "refiners" else list(stage) if key == "costs"
+        names = ([t["plugin"] for t in stage] if isinstance(stage, list) else list(stage) if key == "costs"
                  else [v if isinstance(v, str) else json.dumps(v) for v in stage.values()])
         for name in names:
             assert f"{name}" in rows[key], (key, name)

@@ -252,14 +252,18 @@ def check_design(design, examples: int = 20) -> CheckReport:
     return report
 
 
-def _blurred_pairs():
-    """(left, right): a textured pair, its right view blurred by a Gaussian of 0 to 3 pixels."""
+def _degraded_pairs():
+    """(left, right): a textured pair, its right view blurred by a Gaussian of 0 to 3 pixels
+    and given Gaussian noise of 0 to 12 8-bit steps (seeded), clipped to [0, 1]."""
     def make(example):
-        (left, right, _), sigma = example
+        (left, right, _), sigma, noise, seed = example
         if sigma > 0.3:
             right = cv2.GaussianBlur(right, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
-        return left, np.ascontiguousarray(right, np.float32)
-    return st.tuples(stereo_pairs(max_disparity=4), st.floats(0.0, 3.0)).map(make)
+        if noise > 1.0:
+            right = right + np.random.default_rng(seed).normal(0.0, noise / 255.0, right.shape)
+        return left, np.ascontiguousarray(np.clip(right, 0.0, 1.0), np.float32)
+    return st.tuples(stereo_pairs(max_disparity=4), st.floats(0.0, 3.0), st.floats(0.0, 12.0),
+                     st.integers(0, 2 ** 16)).map(make)
 
 
 def check_equaliser(equaliser, examples: int = 30) -> CheckReport:
@@ -292,8 +296,8 @@ def check_equaliser(equaliser, examples: int = 30) -> CheckReport:
             assert np.allclose(out[0], out[1], atol=1e-5), "two identical views came back unlike"
 
     _run("contract (shapes, range, inputs kept, the same twice)", contract, examples, report,
-         _blurred_pairs())
-    _run("identical views stay alike", alike, examples, report, _blurred_pairs())
+         _degraded_pairs())
+    _run("identical views stay alike", alike, examples, report, _degraded_pairs())
     return report
 
 
