@@ -84,16 +84,18 @@ def fuzzy_fuser(b, reg, support, rulebase, inputs, repeats=None):
 
 
 def equaliser_rows(b, reg, pair) -> None:
-    """The default's equalisers on Motorcycle, each x SGBM on the repeat's clean pair:
-    ``defocus`` on a clean pair (the check alone, on half the rows), under blur-2 (the blur
-    estimated and the sharper view blurred) and under noise-8 (the check alone); ``denoise``
-    on a clean pair (its check) and under noise-8 (the noise estimated and the noisier view
-    smoothed)."""
-    for name, conds in (("defocus", ("blur-2", "noise-8")), ("denoise", ("noise-8",))):
-        eq = reg.create("equaliser", name)
+    """The default's equalisers, as it sets them, on Motorcycle, each x SGBM on the repeat's
+    clean pair: on a clean pair (each one's check alone), and on the pair under the
+    degradations each one equalises (``defocus``: blur-2 and jpeg-15, the blur estimated
+    and the sharper view blurred; ``denoise``: noise-8, the noise estimated and the noisier
+    view smoothed) and one it leaves."""
+    degraded = {"defocus": ("blur-2", "jpeg-15", "noise-8"), "denoise": ("noise-8", "blur-2")}
+    for table in reg.get("matcher", "fusion").default_pipeline()["equaliser"]:
+        name, params = table["plugin"], {k: v for k, v in table.items() if k != "plugin"}
+        eq = reg.create("equaliser", name, params)
         r, s, _ = b.ratio(lambda p: eq.equalise(p.left, p.right))
         b.line(f"equaliser {name}, a clean pair", r, s)
-        for cond in conds:
+        for cond in degraded.get(name, ()):
             deg = apply_named(pair, cond, reg)
             r, s, _ = b.ratio(lambda p, d=deg: eq.equalise(d.left, d.right))
             b.line(f"equaliser {name}, {cond}", r, s)

@@ -112,6 +112,9 @@ class Defocus(Equaliser):
     summary = "blur the sharper view to the blurrier one's detail (Gaussian or motion blur)"
     parameters = {
         "below": gate("blur", 0.2),
+        "blocking": Param(float, 1.0, "the pair's blocking confidence above which the views "
+                          "are equalised in blur whatever the blur reads (JPEG takes fine "
+                          "detail off one view; 1: never)", min=0.0, max=1.0),
         "rows": Param(float, 0.5, "share of the rows, the middle ones, that the blur is "
                       "checked and estimated on", min=0.05, max=1.0),
     }
@@ -119,7 +122,8 @@ class Defocus(Equaliser):
     def equalise(self, left, right):
         bl, br = row_band(left, self.rows), row_band(right, self.rows)
         rl, rr = detail_ratios(bl), detail_ratios(br)      # each band's, read once
-        if blur_apart(rl, rr) <= self.below:
+        if blur_apart(rl, rr) <= self.below and (
+                self.blocking >= 1.0 or view_confidence("blocking", left, right) <= self.blocking):
             return None
         # the sharper view: more fine detail over the four directions
         swap = float(np.sum(rr)) > float(np.sum(rl))

@@ -24,13 +24,13 @@ from fusionstereo.matching.pipeline import Pipeline, describe, validate_pipeline
 # preset ``mean``), 14.51 % with census and zncc rated by fusion-rated (the former default,
 # benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 27.03 % against 29.57
 # and 32.34 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md), where a blurrier
-# view's pair reaches the costs equalised (defocus: the sharper view blurred to match), and
-# a noisier view's smoothed against its excess noise (denoise).
+# view's pair reaches the costs equalised (defocus: the sharper view blurred to match, also
+# when the other is JPEG-blocked), and a noisier view's smoothed against its noise (denoise).
 DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-learned"}
 DEFAULT_PIPELINE = {
     "support": {"mode": "pixels", "radius": 1, "bounded": True},
     "segmenter": {"plugin": "slic", "n_segments": 1500},
-    "equaliser": [{"plugin": "defocus"}, {"plugin": "denoise"}],
+    "equaliser": [{"plugin": "defocus", "blocking": 0.5}, {"plugin": "denoise"}],
     "costs": {"census": {}, "zncc": {}, "gradient-sad": {}},
     "fuser": DEFAULT_FUSER,
     "selector": {"plugin": "sgm", "uniqueness": 25.0},

@@ -9,7 +9,7 @@ from fusionstereo import StereoPair, get_registry
 from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.metrics import evaluate_pair
 from fusionstereo.matching.pipeline import Pipeline
-from fusionstereo_plugins.equaliser import estimate_covariance, excess_noise
+from fusionstereo_plugins.equaliser import estimate_covariance, excess_noise, row_band
 from fusionstereo_plugins.fuser import confidence
 
 
@@ -77,6 +77,26 @@ def test_a_clean_pair_is_left_alone(name):
                     cache=StageCache(enabled=False), confidence=False)
     pair = StereoPair(view, right, (0, 8))
     assert pipe.equalise(pair) is pair
+
+
+def test_a_jpeg_blocked_view_is_smoothed_when_asked():
+    """JPEG at quality 15 does not read as a blur (its blur confidence stays under 0.2; its
+    blocks' edges add fine detail as it takes some off): defocus leaves the pair by default,
+    and with ``blocking = 0.5`` (the default pipeline's) it blurs the view with more fine
+    detail on the middle rows towards the other's (on the tuning scenes the blocked one), so
+    the two read nearer alike in detail."""
+    view = _view(8)
+    ok, code = cv2.imencode(".jpg", np.round(view * 255).astype(np.uint8),
+                            [cv2.IMWRITE_JPEG_QUALITY, 15])
+    jpeg = cv2.imdecode(code, cv2.IMREAD_GRAYSCALE).astype(np.float32) / 255.0
+    assert confidence.view_confidence("blocking", view, jpeg) > 0.5
+    assert confidence.view_confidence("blur", view, jpeg) < 0.2
+    reg = get_registry()
+    assert reg.create("equaliser", "defocus", {}).equalise(view, jpeg) is None
+    out = reg.create("equaliser", "defocus", {"blocking": 0.5}).equalise(view, jpeg)
+    assert out is not None and (out[0] is view) != (out[1] is jpeg)
+    band = [confidence.detail_ratios(row_band(v, 0.5)) for v in (view, jpeg, *out)]
+    assert confidence.blur_apart(*band[2:]) < confidence.blur_apart(*band[:2])
 
 
 def test_equalising_a_blurred_view_lowers_bad1():
