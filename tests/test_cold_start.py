@@ -291,3 +291,33 @@ def test_a_one_shot_match_combines_the_confidence_only_for_an_output_asking_it(t
     assert "confidence" not in stages["plain"] and "confidence" in stages["asked"]
     assert np.array_equal(read_pfm(tmp_path / "plain.pfm"), read_pfm(tmp_path / "asked.pfm"),
                           equal_nan=True)
+
+
+def test_a_one_shot_match_from_the_shell_ends_with_its_output_whole(tmp_path):
+    """Run as a command, a one-shot match ends without the interpreter's teardown: its JSON
+    reaches a pipe whole, its map is written, an exit handler registered meanwhile does not
+    run, and a failing match still exits 2 the usual way (in-process calls return: test_cli)."""
+    import numpy as np
+
+    from fusionstereo.matching.io import read_pfm, write_image
+    rng = np.random.default_rng(1)
+    left = np.kron(rng.random((8, 12, 3)), np.ones((6, 6, 1))).astype(np.float32)
+    write_image(tmp_path / "l.png", left)
+    write_image(tmp_path / "r.png", np.roll(left, -4, axis=1))
+    code = """
+        import atexit, sys
+        from fusionstereo.cli import main
+        atexit.register(lambda: print("TEARDOWN", file=sys.stderr))
+        sys.argv = ["fusionstereo", *sys.argv[1:]]
+        sys.exit(main())
+    """
+    base = [sys.executable, "-c", textwrap.dedent(code), "match", str(tmp_path / "l.png"),
+            str(tmp_path / "r.png"), "--disparities", "0:7"]
+    done = subprocess.run([*base, "--json", "--out", str(tmp_path / "d.pfm")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0 and "TEARDOWN" not in done.stderr, done.stderr
+    assert json.loads(done.stdout)["density"] > 0
+    assert read_pfm(tmp_path / "d.pfm").shape == left.shape[:2]
+    failed = subprocess.run([*base, "--set", "fuser.wieght=1"], capture_output=True, text=True)
+    assert failed.returncode == 2 and "TEARDOWN" in failed.stderr
+    assert failed.stderr.count("error:") == 1

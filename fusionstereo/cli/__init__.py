@@ -54,6 +54,7 @@ def _split_globals(argv: list[str]) -> tuple[list[str], dict]:
 
 
 def main(argv=None) -> int:
+    from_shell = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     argv, flags = _split_globals(argv)
     parser = build_parser()
@@ -63,6 +64,8 @@ def main(argv=None) -> int:
     try:
         code = args.func(args)
         sys.stdout.flush()      # here, so that a closed pipe is caught below, not at exit
+        if from_shell and getattr(args, "one_shot", False):
+            _end_now(code)
         return code
     except BrokenPipeError:
         # the reader went away (`fusionstereo plugins | head -1`): end quietly, as cat does
@@ -82,6 +85,15 @@ def main(argv=None) -> int:
         print(f"fusionstereo: internal error: {type(exc).__name__}: {one_line(exc)} "
               "(run with --debug for the traceback)", file=sys.stderr)
         return 1
+
+
+def _end_now(code: int) -> None:
+    """End the process without tearing its modules down: a one-shot match has written and
+    closed its files and holds nothing an exit handler must finish, and the teardown of
+    numba's and the libraries' objects is about a quarter of the time from its last output
+    to its end (0.03 of 0.11 s on Motorcycle). The streams are flushed first."""
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _silence_stdout() -> None:

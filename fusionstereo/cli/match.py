@@ -21,6 +21,7 @@ def cmd_match(args) -> int:
     from ..matching.io import write_colour, write_disparity  # deferred
     if wants_sequence(args):
         return cmd_match_sequence(args)
+    args.one_shot = True        # one pair: the process may end without its teardown (cli.main)
     for out, what in ((args.out, "--out"), (args.png, "--png"), (args.confidence, "--confidence")):
         check_output(out, what)
     check_confidence_option(args)
