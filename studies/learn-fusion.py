@@ -197,7 +197,9 @@ def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None =
                         held = cache_dir / f"{cell_key(pair, first.equalise(pair), pipeline(''))}.json"
                         found = json.loads(held.read_text()) if held.exists() else {}
                     for k, f in enumerate(files):
-                        rules = hashlib.sha1(Path(f).read_bytes()).hexdigest()[:16]
+                        # the rules, inputs and terms, not the comments above them
+                        rules = hashlib.sha1(Path(f).read_text().partition("rules = [")[2]
+                                             .encode()).hexdigest()[:16]
                         if rules not in found:
                             disp = Pipeline(pipeline(f), reg, cache).run(pair).values
                             found[rules] = evaluate_pair(disp, pair)["bad1"]
