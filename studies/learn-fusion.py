@@ -30,7 +30,8 @@ mostly High; streak at most 0.08). The clean corner keeps its point (``CLEAN``):
 searched again, so the default's clean pairs are rated as before.
 NMI is left out: alone at the default's 3 x 3 windows it is 66 to 76 % bad1 on the degraded
 Motorcycle cells (the best single cost 17 to 42 %), and its histograms are the slowest cost.
-About 10 minutes on two cores (loaded by other work), 1.2 GB.
+73 cells and 23 points in about 10 minutes on two cores (loaded by other work), 1.2 GB;
+with ``--cache DIR`` a rerun measures only the cells whose views or stages changed.
 """
 from __future__ import annotations
 
@@ -221,13 +222,15 @@ def figures(rulebase: Path, folder: Path) -> None:
     names = [v.name for v in system.inputs]
     folder.mkdir(parents=True, exist_ok=True)
     # the surfaces hold the inputs they do not draw at their ranges' middles: blocking's
-    # drawn over [0, 0.2] holds it at 0.1, Low, so that they show the other corners; over
+    # drawn over [0, 0.2] holds it at 0.1, Low, so that they show the other corners; streak
+    # over [0, 0.1] at 0.05, Low (a blurred pair is the Gaussian's corner); over
     # census and noise, blur's over [0, 0.3] holds it at 0.15, Low (clean to noisy), and over
     # census and blur, noise is held at 0.5, High (noisy to blurred); every distinct:COST,
     # drawn over [0.9, 1], at 0.95: the costs alike in distinctness, so no lean tells them apart
     for view, other, held in (("noise", "blur", (0.0, 0.3)), ("blur", "noise", (0.0, 1.0))):
         shown = copy.deepcopy(system)
         shown.inputs[names.index("blocking")].range = (0.0, 0.2)
+        shown.inputs[names.index("streak")].range = (0.0, 0.1)      # held at 0.05, Low
         for v in shown.inputs:
             if v.name.startswith("distinct:"):
                 v.range = (0.9, 1.0)

@@ -37,18 +37,28 @@ def test_a_cost_as_it_is_is_its_score_and_half_is_the_mean_with_its_rating(tmp_p
     np.testing.assert_allclose(half, 0.5 * (x + rated), atol=1e-9)
 
 
-def test_the_choice_keeps_the_bound_before_the_mean():
-    """Per cell the regret is bad1 over the best single cost as it is; a point within 0.5
-    everywhere beats one of lower mean that loses 1 point in a cell."""
+def test_the_choice_counts_cells_over_the_bound_then_the_worst_then_the_mean():
+    """Per cell the regret is bad1 over the best single cost as it is; the point with the
+    fewest cells more than 0.5 over wins, then the lowest worst regret, then the lowest mean."""
     points = recipe.mixture()
     singles = [k for k, (w, share, _) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
     bad = np.full((len(points), 3), 50.0)
     bad[singles[0]] = [10.0, 10.0, 10.0]           # census as it is: the best single cost
     bad[0] = [8.0, 8.0, 11.0]                      # census rated: lower mean, +1 in a cell
-    bad[5] = [9.5, 9.5, 10.4]                      # the centroid: within the bound
+    bad[5] = [9.5, 9.5, 10.4]                      # within the bound, worst +0.4
+    bad[6] = [9.9, 9.9, 10.0]                      # worst 0 (as census as it is), mean 9.93
+    assert recipe.choose(bad, points) == 6         # the worst before the mean
+    bad[5] = [9.5, 9.5, 10.0]                      # worst 0 too, lower mean
     assert recipe.choose(bad, points) == 5
-    bad[5, 2] = 12.0                                # nothing else within: census as it is
+    bad[5, 2] = bad[6, 2] = 12.0                   # one cell over: census as it is, none
     assert recipe.choose(bad, points) == singles[0]
+    # each single cost best in one cell, 2 points worse in the others: one cell over by 4
+    # beats three cells over by 0.6 and the singles' two cells over by 2
+    bad[singles] = 12.0 - 2.0 * np.eye(3)
+    bad[6] = 50.0
+    bad[0] = [10.6, 10.6, 10.6]
+    bad[5] = [10.0, 10.0, 14.0]
+    assert recipe.choose(bad, points) == 5
 
 
 def test_a_lean_moves_the_weight_to_the_most_distinct_cost(tmp_path):
@@ -57,7 +67,7 @@ def test_a_lean_moves_the_weight_to_the_most_distinct_cost(tmp_path):
     of 1 a cost whose distinct:COST is Low (0.8) drops out, and one of 0.5 halves it."""
     x = np.linspace(0, 1, 101)
     rating = fuzzy.load("fusion-rated").evaluate_exact(x, x)
-    at = {"noise": 0.9, "blur": 0.0, "blocking": 0.0, "distinct:census": 0.8,
+    at = {"noise": 0.9, "blur": 0.0, "blocking": 0.0, "streak": 0.0, "distinct:census": 0.8,
           "distinct:gradient-sad": 1.0, "distinct:zncc": 0.0}
     for lean, want in ((0.0, 0.5 * rating), (1.0, 0.0 * rating), (0.5, rating / 3)):
         path = tmp_path / f"lean-{lean}.toml"
