@@ -16,7 +16,7 @@ costs equalised by the default's ``defocus``, JPEG's alone do not; no tuning cel
 JPEG view, so streak does not split that corner). This recipe learns the weights from
 ground truth on the tuning data only: Motorcycle, the four shared Middlebury scenes and
 synthetic tuning scenes (seeds 1 to 12; the held-out ones are seeds 101 on), after the whole
-pipeline (the equaliser, SGM and the refiners): per degraded corner, every point of a
+pipeline (the equalisers, SGM and the refiners): per degraded corner, every point of a
 mixture design over census, zncc and gradient-sad (``mixture``) runs the default pipeline on
 the corner's cells. The bound of item 5 is the objective: per cell a point's regret is its
 bad1 over the best single-cost pipeline of the cell (a cost as it is: the points of one
@@ -63,8 +63,8 @@ CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
            "blocking": "blur is Low and blocking is High",
            "blurred-blocking": "blur is High and blocking is High"}
 # the clean corner keeps the centroid, rated, without a lean: the point this search chose on
-# paper-six's 11-20 of the five scenes (the lowest mean within the bound), which the default's
-# clean pairs are measured by; its cells are not run again
+# paper-six's 11-20 of the five scenes (the lowest mean within the bound), by which the
+# default's clean pairs are rated; its cells are not run again
 CLEAN = (np.ones(3), 0.0, 0.0)
 GROUPS = {"noisy": ["noise-8"], "blurred": ["blur-2"], "streaked": ["motion-9"],
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
