@@ -2,6 +2,8 @@ import struct
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fusionstereo.matching.io import (
     read_disparity,
@@ -112,6 +114,29 @@ def test_occlusion_from_left_only_matches_left_right_check():
     occluded = ~a & (np.arange(W)[None] >= 2)
     assert occluded.sum() == H * 4 and occluded[:, 16:20].all()
     assert np.array_equal(a, b)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1), st.floats(0.0, 1.0))
+def test_occlusion_from_left_only_is_the_z_buffer_of_a_plain_loop(seed, unknown):
+    """Generated disparity maps (a share of them unknown, landings off the image, ties):
+    the left-only mask is that of a z-buffer filled pixel by pixel."""
+    rng = np.random.default_rng(seed)
+    H, W = rng.integers(1, 7), rng.integers(1, 30)
+    gl = np.round(rng.uniform(-2, 12, (H, W)) * 2) / 2
+    gl[rng.random((H, W)) < unknown * 0.5] = np.nan
+    zbuf = np.full((H, W), -np.inf)
+    for y in range(H):
+        for x in range(W):
+            if np.isfinite(gl[y, x]) and 0 <= np.rint(x - gl[y, x]) < W:
+                xr = int(np.rint(x - gl[y, x]))
+                zbuf[y, xr] = max(zbuf[y, xr], gl[y, x])
+    want = np.zeros((H, W), bool)
+    for y in range(H):
+        for x in range(W):
+            if np.isfinite(gl[y, x]) and 0 <= np.rint(x - gl[y, x]) < W:
+                want[y, x] = gl[y, x] >= zbuf[y, int(np.rint(x - gl[y, x]))] - 1.0
+    assert np.array_equal(occlusion_from_disparities(gl), want)
 
 
 @pytest.mark.parametrize("read, what", [

@@ -30,11 +30,17 @@ def occlusion_from_disparities(gt_left: np.ndarray, gt_right: np.ndarray | None 
     d = np.nan_to_num(gt_left, nan=-np.inf)
     xr = np.rint(np.arange(W)[None, :] - np.where(known, gt_left, 0)).astype(np.int64)
     inside = known & (xr >= 0) & (xr < W)
-    zbuf = np.full((H, W), -np.inf)
-    rows = np.broadcast_to(np.arange(H)[:, None], (H, W))
-    np.maximum.at(zbuf, (rows[inside], xr[inside]), d[inside])
-    top = zbuf[rows, np.clip(xr, 0, W - 1)]
-    return inside & (d >= top - tolerance)
+    # the z-buffer: the largest disparity landing on each right pixel, by sorting the
+    # landings by pixel (half the time of np.maximum.at's scatter)
+    target = np.arange(H)[:, None] * W + np.clip(xr, 0, W - 1)
+    where, value = target[inside], d[inside]
+    order = np.argsort(where, kind="stable")
+    where, value = where[order], value[order]
+    zbuf = np.full(H * W, -np.inf)
+    if where.size:
+        starts = np.flatnonzero(np.r_[True, where[1:] != where[:-1]])
+        zbuf[where[starts]] = np.maximum.reduceat(value, starts)
+    return inside & (d >= zbuf[target] - tolerance)
 
 
 def evaluate(disp: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None,
