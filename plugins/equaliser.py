@@ -9,7 +9,7 @@ view's, found on a sample of rows; so a Gaussian point spread and a motion strea
 along one direction) are both matched. A pair whose ``blur`` confidence reads at most
 ``below`` (0.2, where the fuser's blur High begins to rise; the paper's exposure and
 illumination changes, noise and JPEG read at most 0.14 on the tuning scenes) is handed back
-as it is, after a check of about 8 ms on Motorcycle (0.07 x SGBM).
+as it is, after a check of a few milliseconds (bench_core.py's equaliser rows).
 
 ``denoise`` smooths the noisier view of a pair whose ``noise`` confidence reads above 0.5
 by a bilateral filter whose range follows the noise it carries beyond the other view's.

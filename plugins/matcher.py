@@ -16,14 +16,14 @@ from fusionstereo.matching.pipeline import Pipeline, describe, validate_pipeline
 # The best pipeline shipped: census, zero-mean NCC and gradient-SAD on 3 x 3 windows (the
 # census has its own 9 x 7 transform), fused by the learned rule base fusion-learned (each cost
 # rated, the ratings averaged with weights that follow how the two views differ in noise, blur
-# and JPEG blocking; studies/learn-fusion.py learned them on the tuning scenes), semi-global
+# (and how streaked it is) and JPEG blocking; studies/learn-fusion.py learned them on the tuning scenes), semi-global
 # matching on that, left-right check, unknown pixels filled by a colour-weighted median, a
 # robust plane per SLIC segment for outliers, a median and a small colour-weighted median.
 # Wider windows before SGM fatten edges. Mean bad1 over Motorcycle and the shared scenes under
 # paper-six (benchmarks/robustness.py): 14.66 % with the plain mean of the three costs (the
 # preset ``mean``), 14.51 % with census and zncc rated by fusion-rated (the former default,
-# benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 27.03 % against 29.57
-# and 32.34 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md), where a blurrier
+# benchmarks/ablation/fuzzy-rated.toml), 14.10 % with this pipeline; 26.83 % against 29.16
+# and 31.63 % on the 25 degraded tuning cells (docs/fuzzy-fusion.md), where a blurrier
 # view's pair reaches the costs equalised (defocus: the sharper view blurred to match, also
 # when the other is JPEG-blocked), and a noisier view's smoothed against its noise (denoise).
 DEFAULT_FUSER = {"plugin": "fuzzy", "rulebase": "fusion-learned"}
