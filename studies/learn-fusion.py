@@ -71,7 +71,11 @@ GROUPS = {"noisy": ["noise-8"], "blurred": ["blur-2"], "streaked": ["motion-9"],
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
 # seeds 1 to 12 (the held-out scenes are seeds 101 on), in every degraded corner but JPEG
 # alone: where the best single cost changes from scene to scene (census, zncc, gradient-sad)
-# five real scenes are too few to choose a corner's point on
+# five real scenes are too few to choose a corner's point on. With 40 (--synthetic 40,
+# 185 cells, 13 minutes) the blurred corner takes zncc alone and the noisy one census and
+# gradient-sad half as they are: 5 of the 185 cells over the bound against 8, but one of the
+# 25 real degraded tuning cells of robustness.py over it (+0.52; mean 26.95 against 26.83 %),
+# so the twelve stay
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
 SYNTHETIC_GROUPS = {c: GROUPS[c] for c in ("noisy", "blurred", "streaked", "blurred-blocking")}
@@ -268,7 +272,13 @@ def main() -> int:
                     "and read them back where the cell's views and stages are as they were")
     ap.add_argument("--figures", default="", help="write the rule base's surfaces and trust "
                     "shares in this folder (and learn nothing)")
+    ap.add_argument("--synthetic", type=int, default=len(SYNTHETIC["seeds"]),
+                    help="synthetic tuning scenes, seeds 1 to N (at most 100: the held-out "
+                    "scenes are seeds 101 on)")
     args = ap.parse_args()
+    if not 0 <= args.synthetic <= 100:
+        ap.error(f"--synthetic {args.synthetic}: 0 to 100 scenes (seeds 101 on are held out)")
+    SYNTHETIC["seeds"] = list(range(1, args.synthetic + 1))
     if args.figures:
         figures(Path(args.out), Path(args.figures))
         return 0
