@@ -31,7 +31,7 @@ searched again, so the default's clean pairs are rated as before.
 NMI is left out: alone at the default's 3 x 3 windows it is 66 to 76 % bad1 on the degraded
 Motorcycle cells (the best single cost 17 to 42 %), and its histograms are the slowest cost.
 73 cells and 23 points in about 10 minutes on two cores (loaded by other work), 1.2 GB;
-with ``--cache DIR`` a rerun measures only the cells whose views or stages changed.
+with ``--cache DIR`` a rerun measures only the cells whose views, stages or code changed.
 """
 from __future__ import annotations
 
@@ -162,12 +162,23 @@ def pipeline(rulebase: str) -> dict:
     return config
 
 
-def cell_key(pair, seen, config: dict) -> str:
+def code_digest() -> str:
+    """The sources a cell's figures follow from: the package's and the built-in plugins'."""
+    h = hashlib.sha1()
+    for folder in (ROOT / "fusionstereo", ROOT / "plugins"):
+        for f in sorted(folder.rglob("*.py")):
+            h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def cell_key(pair, seen, config: dict, code: str) -> str:
     """What a point's bad1 on a cell follows from, hashed: the pair (its views, ground truth
     and disparities), the views the equalisers give the costs (so a change of the equalisers
-    that leaves the cell's views as they were keeps its figures) and the other stages."""
+    that leaves the cell's views as they were keeps its figures), the other stages and the
+    code (``code_digest``)."""
     h = hashlib.sha1(json.dumps({k: v for k, v in config.items() if k not in ("equaliser", "fuser")},
                                 sort_keys=True).encode())
+    h.update(code.encode())
     for a in (pair.left, pair.right, pair.gt, seen.left, seen.right):
         h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
     h.update(repr(pair.disparities).encode())
@@ -180,6 +191,7 @@ def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None =
     back where a cell and a point were measured before."""
     reg = get_registry()
     points = mixture()
+    code = code_digest() if cache_dir is not None else ""
     files = []
     for k, (w, share, lean) in enumerate(points):   # each point as a rule base whose degraded corners agree
         f = folder / f"point-{k}.toml"
@@ -199,7 +211,7 @@ def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None =
                     held, found = None, {}
                     if cache_dir is not None:
                         first = Pipeline(pipeline(files[0]), reg, cache)
-                        held = cache_dir / f"{cell_key(pair, first.equalise(pair), pipeline(''))}.json"
+                        held = cache_dir / f"{cell_key(pair, first.equalise(pair), pipeline(''), code)}.json"
                         found = json.loads(held.read_text()) if held.exists() else {}
                     for k, f in enumerate(files):
                         # the rules, inputs and terms, not the comments above them
@@ -269,7 +281,7 @@ def main() -> int:
     ap.add_argument("--out", default=str(default))
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data" / "middlebury-2005"))
     ap.add_argument("--cache", default="", help="keep each cell's figures in this folder "
-                    "and read them back where the cell's views and stages are as they were")
+                    "and read them back where the cell's views, stages and code are as they were")
     ap.add_argument("--figures", default="", help="write the rule base's surfaces and trust "
                     "shares in this folder (and learn nothing)")
     ap.add_argument("--synthetic", type=int, default=len(SYNTHETIC["seeds"]),

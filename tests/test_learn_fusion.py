@@ -76,3 +76,23 @@ def test_a_lean_moves_the_weight_to_the_most_distinct_cost(tmp_path):
         args = [x if v.name == "census" else np.zeros_like(x) if v.name == "gradient-sad"
                 else np.full_like(x, at[v.name]) for v in system.inputs]
         np.testing.assert_allclose(system.evaluate_exact(*args), want, atol=1e-9)
+
+
+def test_a_cached_cell_follows_its_views_equalised_views_stages_and_code():
+    """The recipe's cache key changes with the pair's views, the views the equalisers give,
+    a stage's parameter and the sources, and only with them (the equalisers' and fuser's
+    own tables are not part of it)."""
+    from fusionstereo.matching.types import StereoPair
+    rng = np.random.default_rng(0)
+    left, right = rng.random((2, 8, 12, 3), dtype=np.float32)
+    pair = StereoPair(left, right, (0, 3), name="p")
+    config = recipe.pipeline("a.toml")
+    key = recipe.cell_key(pair, pair, config, "code")
+    assert key == recipe.cell_key(pair, pair, dict(config, fuser={"plugin": "x"},
+                                                   equaliser=None), "code")
+    other = StereoPair(left, right * 0.5, (0, 3), name="p")
+    assert key != recipe.cell_key(other, other, config, "code")
+    assert key != recipe.cell_key(pair, other, config, "code")
+    assert key != recipe.cell_key(pair, pair, dict(config, selector={"plugin": "argmax"}), "code")
+    assert key != recipe.cell_key(pair, pair, config, "changed code")
+    assert recipe.code_digest() == recipe.code_digest()
