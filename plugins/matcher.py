@@ -11,7 +11,7 @@ from fusionstereo import DisparityMap, Matcher, Param, ParameterError, get_regis
 from fusionstereo.fuzzy.combine import Combiner
 from fusionstereo.matching.budget import check_memory
 from fusionstereo.plugin.params import did_you_mean
-from fusionstereo.matching.pipeline import Pipeline, describe, validate_pipeline
+from fusionstereo.matching.pipeline import Pipeline, describe, equalisers, validate_pipeline
 
 # The best pipeline shipped: census, zero-mean NCC and gradient-SAD on 3 x 3 windows (the
 # census has its own 9 x 7 transform), fused by the learned rule base fusion-learned (each cost
@@ -144,8 +144,7 @@ class Fusion(Matcher):
         for kind in ("segmenter", "fuser", "selector"):
             if spec[kind] is not None:
                 used.add((kind, spec[kind][0]))
-        eq = spec["equaliser"]
-        used |= {("equaliser", name) for name, _ in (eq if isinstance(eq, list) else [eq] if eq else [])}
+        used |= {("equaliser", name) for name, _ in equalisers(spec)}
         return used
 
     @staticmethod

@@ -158,6 +158,13 @@ def _scores_problem(scores, pair, support) -> str | None:
     return None
 
 
+def equalisers(spec: dict) -> list:
+    """The (name, parameters) of a validated pipeline's equalisers, in order: none, the one
+    table, or each of the list."""
+    eq = spec["equaliser"]
+    return [] if eq is None else eq if isinstance(eq, list) else [eq]
+
+
 class Pipeline:
     """A validated pipeline; ``run(pair)`` returns a DisparityMap with per-stage timings."""
 
@@ -189,9 +196,7 @@ class Pipeline:
 
         self.support = spec["support"]
         self.segmenter = None if spec["segmenter"] is None else build("segmenter", spec["segmenter"])
-        eq = spec["equaliser"]
-        self.equalisers = [build("equaliser", named) for named in
-                           ([] if eq is None else eq if isinstance(eq, list) else [eq])]
+        self.equalisers = [build("equaliser", named) for named in equalisers(spec)]
         self.costs = {label: build("cost", named) for label, named in spec["costs"].items()}
         self.fuser = None if spec["fuser"] is None else build("fuser", spec["fuser"])
         self.selector = build("selector", spec["selector"])
