@@ -21,8 +21,8 @@ import numpy as np
 
 from fusionstereo import Equaliser, Param, grey, hookimpl
 
-from .fuser.confidence import (DETAIL_MARGIN, blur_apart, detail_ratios, noise_level,
-                               view_confidence)
+from .fuser.confidence import (DETAIL_MARGIN, blur_apart, detail_ratios, noise_apart,
+                               noise_level, view_confidence)
 
 # variances (pixels^2) along a direction at which the sharper view's detail ratios are read
 # when the blur is estimated; read between them linearly, beyond the last not at all
@@ -139,14 +139,15 @@ class Defocus(Equaliser):
 # denoise: a pair whose views differ in noise
 
 
-def excess_noise(left: np.ndarray, right: np.ndarray) -> tuple[float, bool]:
+def excess_noise(left: np.ndarray, right: np.ndarray, levels=None) -> tuple[float, bool]:
     """(sigma, right_noisier): the standard deviation (grey levels in [0, 1]) of the noise
     the noisier view carries beyond the other's, sqrt(sN^2 - sC^2) of the views' Immerkaer
-    estimates (``confidence.noise_level``): the texture both views share reads alike in both
-    and cancels, so the difference is the added noise; a gain and an offset of a view leave
-    it (an offset has no Laplacian; a gain scales the texture of one view only, which the
-    square difference takes as a little noise)."""
-    sl, sr = noise_level(left), noise_level(right)
+    estimates (``confidence.noise_level``; ``levels``: the two, if already read): the
+    texture both views share reads alike in both and cancels, so the difference is the
+    added noise; a gain and an offset of a view leave it (an offset has no Laplacian; a
+    gain scales the texture of one view only, which the square difference takes as a
+    little noise)."""
+    sl, sr = (noise_level(left), noise_level(right)) if levels is None else levels
     hi, lo = max(sl, sr), min(sl, sr)
     return float(np.sqrt(max(hi * hi - lo * lo, 0.0))), sr > sl
 
@@ -196,9 +197,10 @@ class Denoise(Equaliser):
     }
 
     def equalise(self, left, right):
-        if view_confidence("noise", left, right) <= self.below:
+        levels = noise_level(left), noise_level(right)      # each view's, read once
+        if noise_apart(*levels) <= self.below:
             return None
-        sigma, right_noisier = excess_noise(left, right)
+        sigma, right_noisier = excess_noise(left, right, levels)
 
         def view(image, noisier):
             return smooth(image, sigma, self.method, self.strength) if noisier or self.both else image

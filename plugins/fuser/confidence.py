@@ -166,11 +166,16 @@ def view_confidence(kind: str, left: np.ndarray, right: np.ndarray, ratios=None)
     """noise, blur, blocking or streak of the pair: how far the two views differ in it, in
     [0, 1]. ``ratios``: the views' ``detail_ratios`` (left, right) if already read."""
     if kind == "noise":
-        return float(1.0 - np.exp(-abs(noise_level(right) - noise_level(left)) / NOISE_SCALE))
+        return noise_apart(noise_level(left), noise_level(right))
     if kind == "blocking":
         return float(1.0 - np.exp(-abs(blockiness(right) - blockiness(left)) / BLOCKING_SCALE))
     a, b = (detail_ratios(left), detail_ratios(right)) if ratios is None else ratios
     return blur_apart(a, b) if kind == "blur" else streak(a, b)
+
+
+def noise_apart(left_level: float, right_level: float) -> float:
+    """The pair's noise confidence from its views' ``noise_level``s."""
+    return float(1.0 - np.exp(-abs(right_level - left_level) / NOISE_SCALE))
 
 
 def apart_by_direction(a: np.ndarray, b: np.ndarray) -> np.ndarray:
