@@ -65,7 +65,7 @@ CORNERS = {"clean": "noise is Low and blur is Low and blocking is Low",
 # the clean corner keeps the centroid, rated, without a lean: the point this search chose on
 # paper-six's 11-20 of the five scenes (the lowest mean within the bound), by which the
 # default's clean pairs are rated; its cells are not run again
-CLEAN = (np.ones(3), 0.0, 0.0)
+CLEAN = (np.ones(3), 0.0, 0.0, 0.0)
 GROUPS = {"noisy": ["noise-8"], "blurred": ["blur-2"], "streaked": ["motion-9"],
           "blocking": ["jpeg-15"], "blurred-blocking": ["blur-jpeg"]}
 # synthetic tuning scenes beside them, as robustness.py renders its held-out ones but from
@@ -80,6 +80,10 @@ SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disp
              "n_objects": 5}
 SYNTHETIC_GROUPS = {c: GROUPS[c] for c in ("noisy", "blurred", "streaked", "blurred-blocking")}
 LEANS = (0.5, 1.0)        # the shares of a cost's weight that its distinct:COST Low takes
+# the shares of a cost's weight that its agree:COST Low may take (--pixel-leans); none by
+# default: on the 225 degraded tuning cells a pixel lean added to the shipped corners put 2
+# to 5 real cells over the bound (docs/fuzzy-fusion.md), so the shipped rules read none
+PIXEL_LEANS = ()
 BOUND = 0.5               # points bad1 a corner's vector may lose to a cell's best single cost
 COST_WEIGHT = 0.5      # the template's trust: a cost nobody learned weighs half the best
 TERMS = ("Poor", "Weak", "Strong", "Excellent")
@@ -87,22 +91,28 @@ TERMS = ("Poor", "Weak", "Strong", "Excellent")
 LINEAR = {"Poor": "Poor", "Weak": "Weak-linear", "Strong": "Strong-linear", "Excellent": "Excellent"}
 
 
-def mixture():
-    """The mixture design, (weights, share taken as it is, lean) per point. Rated: each cost
+def mixture(pixel_leans=None):
+    """The mixture design, (weights, share taken as it is, lean, pixel lean) per point. Rated: each cost
     alone, the halves of each two costs (the simplex's edges) and the centroid; as it is:
     each cost alone (the single-cost pipelines each cell's bound is taken from); half rated,
     half as it is: census alone, zncc alone (the best single cost under most blur-2 cells)
     and census's half with gradient-sad. Each point of two costs or
     more also leans on the pair's most distinct cost (``lean`` 0.5 and 1: a cost whose
-    distinct:COST is Low loses that share of its weight)."""
+    distinct:COST is Low loses that share of its weight), and each such point again with a
+    pixel lean of ``pixel_leans`` (default ``PIXEL_LEANS``: where a cost's agree:COST is
+    Low, around a pixel where another cost's winners agree left against right more often,
+    it loses that share of its weight there)."""
     singles = [(1, 0, 0), (0, 1, 0), (0, 0, 1)]
     rated = [*singles, (0.5, 0.5, 0), (0.5, 0, 0.5), (0, 0.5, 0.5), (1 / 3, 1 / 3, 1 / 3)]
     points = ([(np.array(p, float), 0.0) for p in rated]
               + [(np.array(p, float), 1.0) for p in singles]
               + [(np.array(p, float), 0.5) for p in ((1, 0, 0), (0, 1, 0), (0.5, 0, 0.5))])
     mixed = [(w, share) for w, share in points if np.count_nonzero(w) > 1]
-    return ([(w, share, 0.0) for w, share in points]
-            + [(w, share, lean) for lean in LEANS for w, share in mixed])
+    pair = ([(w, share, 0.0, 0.0) for w, share in points]
+            + [(w, share, lean, 0.0) for lean in LEANS for w, share in mixed])
+    return pair + [(w, share, lean, pixel) for pixel in (PIXEL_LEANS if pixel_leans is None
+                                                          else pixel_leans)
+                   for w, share, lean, _ in pair if np.count_nonzero(w) > 1]
 
 
 def choose(bad: list[list[float]], points) -> int:
@@ -117,24 +127,25 @@ def choose(bad: list[list[float]], points) -> int:
 
 def regrets(bad: np.ndarray, points) -> np.ndarray:
     """Per point and cell, bad1 over the best single-cost pipeline's in that cell."""
-    singles = [k for k, (w, share, _) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
+    singles = [k for k, (w, share, *_) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
     return bad - bad[singles].min(axis=0)
 
 
 def rule_text(weights: dict) -> str:
     """The rules: each cost's four terms in each corner, weighed by the corner's weight, rated
     and as it is in the corner's shares (``weights``: corner -> (weights, share as it is,
-    lean)): the two sets of rules are partitions of unity, so the cost's rating is the
-    mixture. With a lean, each rule is split by the cost's distinct:COST, High at the full
-    weight and Low at (1 - lean) of it."""
+    lean, pixel lean)): the two sets of rules are partitions of unity, so the cost's rating
+    is the mixture. With a lean, each rule is split by the cost's distinct:COST, High at the
+    full weight and Low at (1 - lean) of it; with a pixel lean, again by its agree:COST, High
+    at the full weight and Low at (1 - pixel lean)."""
     lines = []
     for c in [*COSTS, "COST"]:
         for corner, views in CORNERS.items():
-            w, share, lean = weights[corner]
-            w, share, lean = ((COST_WEIGHT, 0.0, 0.0) if c == "COST"
-                              else (w[COSTS.index(c)], share, lean))
-            splits = [("", 1.0)] if lean == 0 else [
-                (f" and distinct:{c} is High", 1.0), (f" and distinct:{c} is Low", 1.0 - lean)]
+            w, share, lean, pixel = weights[corner]
+            w, share, lean, pixel = ((COST_WEIGHT, 0.0, 0.0, 0.0) if c == "COST"
+                                     else (w[COSTS.index(c)], share, lean, pixel))
+            splits = [(a + b, ka * kb) for a, ka in _split(f"distinct:{c}", lean)
+                      for b, kb in _split(f"agree:{c}", pixel)]
             for part, outputs in ((1 - share, TERMS), (share, [LINEAR[t] for t in TERMS])):
                 for extra, k in splits:
                     if w * part * k <= 0:
@@ -143,6 +154,13 @@ def rule_text(weights: dict) -> str:
                         lines.append(f'    "if {c} is {term} and {views}{extra} then score is {out} '
                                      f'({w * part * k:.3g})",')
     return "rules = [\n" + "\n".join(lines) + "\n]\n"
+
+
+def _split(name: str, lean: float) -> list[tuple[str, float]]:
+    """A rule's parts on a confidence that leans it: none without a lean, else High at the
+    full weight and Low at (1 - lean) of it."""
+    return [("", 1.0)] if lean == 0 else [(f" and {name} is High", 1.0),
+                                          (f" and {name} is Low", 1.0 - lean)]
 
 
 def write(weights: dict, out: Path, base: Path) -> None:
@@ -185,17 +203,19 @@ def cell_key(pair, seen, config: dict, code: str) -> str:
     return h.hexdigest()[:16]
 
 
-def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None = None) -> dict:
+def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None = None,
+           pixel_leans=PIXEL_LEANS) -> dict:
     """bad1 of every mixture point in every corner's cells: corner -> per point, per cell.
     ``cache_dir``: each cell's figures by ``cell_key`` and point (its rules' sha1), read
-    back where a cell and a point were measured before."""
+    back where a cell and a point were measured before; ``pixel_leans``: as ``mixture``'s."""
     reg = get_registry()
-    points = mixture()
+    points = mixture(pixel_leans)
     code = code_digest() if cache_dir is not None else ""
     files = []
-    for k, (w, share, lean) in enumerate(points):   # each point as a rule base whose degraded corners agree
+    for k, (w, share, lean, pixel) in enumerate(points):   # each point as a rule base whose degraded corners agree
         f = folder / f"point-{k}.toml"
-        write({c: CLEAN if c == "clean" else (w / w.max(), share, lean) for c in CORNERS}, f, base)
+        write({c: CLEAN if c == "clean" else (w / w.max(), share, lean, pixel) for c in CORNERS},
+              f, base)
         files.append(str(f))
     bad = {c: [[] for _ in points] for c in GROUPS}
     for name, params, groups in (("motorcycle", {}, GROUPS),
@@ -284,6 +304,8 @@ def main() -> int:
                     "and read them back where the cell's views, stages and code are as they were")
     ap.add_argument("--figures", default="", help="write the rule base's surfaces and trust "
                     "shares in this folder (and learn nothing)")
+    ap.add_argument("--pixel-leans", default="", help="also the mixed points with these "
+                    "pixel leans on agree:COST, comma-separated shares in (0, 1] (e.g. 0.5,1)")
     ap.add_argument("--synthetic", type=int, default=len(SYNTHETIC["seeds"]),
                     help="synthetic tuning scenes, seeds 1 to N (at most 100: the held-out "
                     "scenes are seeds 101 on)")
@@ -291,27 +313,33 @@ def main() -> int:
     if not 0 <= args.synthetic <= 100:
         ap.error(f"--synthetic {args.synthetic}: 0 to 100 scenes (seeds 101 on are held out)")
     SYNTHETIC["seeds"] = list(range(1, args.synthetic + 1))
+    try:
+        leans = tuple(float(x) for x in args.pixel_leans.split(",") if x.strip())
+    except ValueError:
+        ap.error(f"--pixel-leans {args.pixel_leans!r}: comma-separated numbers in (0, 1] expected")
+    if any(not 0 < x <= 1 for x in leans):
+        ap.error(f"--pixel-leans {args.pixel_leans!r}: each share in (0, 1]")
     if args.figures:
         figures(Path(args.out), Path(args.figures))
         return 0
-    points = mixture()
+    points = mixture(leans)
     with tempfile.TemporaryDirectory() as tmp:
         if args.cache:
             Path(args.cache).mkdir(parents=True, exist_ok=True)
         means = search(Path(args.shared), default, Path(tmp),
                        lambda line: print(line, file=sys.stderr, flush=True),
-                       Path(args.cache) if args.cache else None)
+                       Path(args.cache) if args.cache else None, leans)
     weights = {"clean": CLEAN}
     for corner, bad in means.items():
         k = choose(bad, points)
-        weights[corner] = (points[k][0] / points[k][0].max(), points[k][1], points[k][2])
+        weights[corner] = (points[k][0] / points[k][0].max(), *points[k][1:])
         b = np.asarray(bad)
         r = regrets(b, points)
         regret, over = r.max(axis=1), (r > BOUND).sum(axis=1)
         print(f"{corner} ({b.shape[1]} cells): " + ", ".join(
-            f"({', '.join(f'{x:.2f}' for x in p)}; {share:g} as it is; lean {lean:g}) mean "
-            f"{b[j].mean():.2f} worst {regret[j]:+.2f} over {over[j]}"
-            for j, (p, share, lean) in enumerate(points)) + f"; chosen {k}", flush=True)
+            f"({', '.join(f'{x:.2f}' for x in p)}; {share:g} as it is; lean {lean:g}; pixel "
+            f"{pixel:g}) mean {b[j].mean():.2f} worst {regret[j]:+.2f} over {over[j]}"
+            for j, (p, share, lean, pixel) in enumerate(points)) + f"; chosen {k}", flush=True)
     write(weights, Path(args.out), default)
     print(f"wrote {args.out}")
     return 0

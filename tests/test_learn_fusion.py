@@ -20,7 +20,7 @@ def _census(tmp_path, share):
     """census's fused score over [0, 1] in the clean corner, census alone at ``share`` as
     it is, and fusion-rated's rating of it."""
     path = tmp_path / f"share-{share}.toml"
-    recipe.write({c: (np.array([1.0, 0.0, 0.0]), share, 0.0) for c in recipe.CORNERS}, path, BASE)
+    recipe.write({c: (np.array([1.0, 0.0, 0.0]), share, 0.0, 0.0) for c in recipe.CORNERS}, path, BASE)
     system, _ = following.following(fuzzy.read(path), ["census"], "test")
     x = np.linspace(0, 1, 201)
     args = [x if v.name == "census" else np.full_like(x, CORNER.get(v.name, 1.0)) for v in system.inputs]
@@ -41,7 +41,7 @@ def test_the_choice_counts_cells_over_the_bound_then_the_worst_then_the_mean():
     """Per cell the regret is bad1 over the best single cost as it is; the point with the
     fewest cells more than 0.5 over wins, then the lowest worst regret, then the lowest mean."""
     points = recipe.mixture()
-    singles = [k for k, (w, share, _) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
+    singles = [k for k, (w, share, *_) in enumerate(points) if share == 1 and np.count_nonzero(w) == 1]
     bad = np.full((len(points), 3), 50.0)
     bad[singles[0]] = [10.0, 10.0, 10.0]           # census as it is: the best single cost
     bad[0] = [8.0, 8.0, 11.0]                      # census rated: lower mean, +1 in a cell
@@ -68,13 +68,33 @@ def test_a_lean_moves_the_weight_to_the_most_distinct_cost(tmp_path):
     x = np.linspace(0, 1, 101)
     rating = fuzzy.load("fusion-rated").evaluate_exact(x, x)
     at = {"noise": 0.9, "blur": 0.0, "blocking": 0.0, "streak": 0.0, "distinct:census": 0.8,
-          "distinct:gradient-sad": 1.0, "distinct:zncc": 0.0}
+          "distinct:gradient-sad": 1.0, "distinct:zncc": 0.0,
+          **{f"agree:{c}": 0.3 for c in ("census", "zncc", "gradient-sad")}}
     for lean, want in ((0.0, 0.5 * rating), (1.0, 0.0 * rating), (0.5, rating / 3)):
         path = tmp_path / f"lean-{lean}.toml"
-        recipe.write({c: (np.array([1.0, 0.0, 1.0]), 0.0, lean) for c in recipe.CORNERS}, path, BASE)
+        recipe.write({c: (np.array([1.0, 0.0, 1.0]), 0.0, lean, 0.0) for c in recipe.CORNERS}, path, BASE)
         system, _ = following.following(fuzzy.read(path), ["census", "gradient-sad"], "test")
         args = [x if v.name == "census" else np.zeros_like(x) if v.name == "gradient-sad"
                 else np.full_like(x, at[v.name]) for v in system.inputs]
+        np.testing.assert_allclose(system.evaluate_exact(*args), want, atol=1e-9)
+
+
+def test_a_pixel_lean_moves_the_weight_to_the_cost_that_agrees_there(tmp_path):
+    """The same two costs, both as distinct as the other: with a pixel lean of 1 census drops
+    out where its agree:COST is Low (0.5) and gradient-sad's High (1), and a pixel lean of
+    0.5 halves it; where both agree alike (1) the lean changes nothing."""
+    x = np.linspace(0, 1, 101)
+    rating = fuzzy.load("fusion-rated").evaluate_exact(x, x)
+    at = {"noise": 0.9, "blur": 0.0, "blocking": 0.0, "streak": 0.0, "distinct:census": 1.0,
+          "distinct:gradient-sad": 1.0, "agree:gradient-sad": 1.0}
+    for pixel, agree, want in ((1.0, 0.5, 0.0 * rating), (0.5, 0.5, rating / 3),
+                               (1.0, 1.0, 0.5 * rating)):
+        path = tmp_path / f"pixel-{pixel}.toml"
+        recipe.write({c: (np.array([1.0, 0.0, 1.0]), 0.0, 1.0, pixel) for c in recipe.CORNERS},
+                     path, BASE)
+        system, _ = following.following(fuzzy.read(path), ["census", "gradient-sad"], "test")
+        args = [x if v.name == "census" else np.zeros_like(x) if v.name == "gradient-sad"
+                else np.full_like(x, {**at, "agree:census": agree}[v.name]) for v in system.inputs]
         np.testing.assert_allclose(system.evaluate_exact(*args), want, atol=1e-9)
 
 

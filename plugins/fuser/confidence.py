@@ -19,6 +19,7 @@ CURVE = ("margin", "peak-ratio", "lr")
 VIEWS = ("noise", "blur", "blocking", "streak")
 BLUR_READINGS = ("blur", "streak")    # both from the views' detail_ratios, read once
 PAIR_CURVE = ("distinct",)      # one value per pair and cost, from the cost's own volume
+COSTS_CURVE = ("agree",)        # per region and cost, from every cost's volume
 TEXTURE_SCALE = 0.02
 NOISE_SCALE = 4.0 / 255
 BLOCKING_SCALE = 0.5
@@ -73,12 +74,19 @@ def names() -> list[str]:
                       right view, agree within one disparity (``distinct.distinctness``), over the
                       largest share among the pipeline's costs: 1 for the most distinct cost,
                       less for the others; one value per pair and cost.
+    ``agree:COST``    how well COST's winners hold around the pixel against the other costs':
+                      the share of the 9 x 9 box's pixels where COST's winner and the right
+                      view's agree within one disparity (as lr:COST), over the largest such
+                      share among the pipeline's costs there (``agreement.relative``): 1 for
+                      the cost that holds best there, less for the others (1 each in segment
+                      support).
     """
-    return [*WINDOW, *VIEWS, *(f"{k}:COST" for k in (*CURVE, *PAIR_CURVE))]
+    return [*WINDOW, *VIEWS, *(f"{k}:COST" for k in (*CURVE, *PAIR_CURVE, *COSTS_CURVE))]
 
 
 def is_confidence(name: str) -> bool:
-    return name in WINDOW or name in VIEWS or name.split(":", 1)[0] in (*CURVE, *PAIR_CURVE)
+    return name in WINDOW or name in VIEWS or name.split(":", 1)[0] in (*CURVE, *PAIR_CURVE,
+                                                                         *COSTS_CURVE)
 
 
 def luma(image: np.ndarray) -> np.ndarray:

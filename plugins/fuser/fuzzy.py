@@ -9,7 +9,7 @@ import numpy as np
 from fusionstereo import Fuser, Param, ParameterError, Scores, fuzzy
 from fusionstereo.fuzzy import rated, volume
 
-from . import confidence, distinct, following
+from . import agreement, confidence, distinct, following
 from .mix import NORMALIZE, Mix, minmax
 
 # the default pipeline's rule base, and so this fuser's own default
@@ -89,8 +89,11 @@ class FuzzyFuser(Fuser):
         views = []          # the grey views, converted once for all the pair's confidences
         self._shares = None     # the costs' distinctness, measured once a call
         self._ratios = None     # the views' detail ratios, read once a call
-        # the costs' distinct:COST last, and measured only where a rule reading it can fire
-        late = [i for i, n in enumerate(names) if n.split(":", 1)[0] in confidence.PAIR_CURVE]
+        self._agree = None      # the costs' agree:COST, measured once a call
+        # the costs' distinct:COST and agree:COST last, and measured only where a rule
+        # reading them can fire
+        late = [i for i, n in enumerate(names)
+                if n.split(":", 1)[0] in (*confidence.PAIR_CURVE, *confidence.COSTS_CURVE)]
         known = {i: self._input(n, scores, context, where, views)
                  for i, n in enumerate(names) if i not in late}
         for i in late:
@@ -181,6 +184,11 @@ class FuzzyFuser(Fuser):
         sc = scores[cost]
         if kind in confidence.PAIR_CURVE:
             return _pair_plane(self._distinct(name, scores, context), sc.values)
+        if kind in confidence.COSTS_CURVE:
+            if self._agree is None:     # every cost's at once: each is over the best's
+                self._agree = agreement.relative({c: (s.values, s.disparities)
+                                                  for c, s in scores.items()})
+            return self._agree[cost][None]
         return confidence.curve_confidence(kind, sc.values, sc.disparities)[None]
 
 
