@@ -2,6 +2,7 @@
 
     python studies/learn-fusion.py [--out plugins/rulebase/fusion-learned.toml] [--cache DIR]
     python studies/learn-fusion.py --figures docs/figures      # its surfaces, nothing learned
+    python studies/learn-fusion.py --pixel-leans 0.5,1         # the mixture with agree:COST too
 
 fusion-learned rates each cost by fusion-rated's rating (steep at both ends), or as it is,
 and averages the ratings weighted by how far each cost is trusted in the pair: its rules read
@@ -163,13 +164,34 @@ def _split(name: str, lean: float) -> list[tuple[str, float]]:
                                           (f" and {name} is Low", 1.0 - lean)]
 
 
+def agree_inputs(rules: str) -> str:
+    """The agree:COST inputs that ``rules`` read, as rule-base text: Low falls and High rises
+    between 0.5 and 1 (1 for the cost that holds best around the pixel)."""
+    return "".join(f"""# how well {c}'s winners agree left against right around the pixel (9 x 9), over the
+# best such cost's there (1 for it)
+[[inputs]]
+name = "agree:{c}"
+range = [0.0, 1.0]
+terms = [
+    {{ name = "Low", mf = "linzmf", params = [0.5, 1.0] }},
+    {{ name = "High", mf = "linsmf", params = [0.5, 1.0] }},
+]
+
+""" for c in COSTS if f"agree:{c} is" in rules)
+
+
 def write(weights: dict, out: Path, base: Path) -> None:
-    """``base`` (fusion-learned's inputs and terms) with the rules of these weights."""
+    """``base`` (fusion-learned's inputs and terms) with the rules of these weights, and the
+    agree:COST inputs they read (fusion-learned's own rules read none)."""
     text = Path(base).read_text()
     head, _, rest = text.partition("rules = [")
     _, _, tail = rest.partition("\n]\n")
+    rules = rule_text(weights)
+    if "agree:" in rules and "agree:" not in tail:
+        before, mark, after = tail.partition("[[outputs]]")
+        tail = before + agree_inputs(rules) + mark + after
     with atomic_path(out) as tmp:
-        Path(tmp).write_text(head + rule_text(weights) + tail)
+        Path(tmp).write_text(head + rules + tail)
     fuzzy.read(out)          # the file reads back
 
 

@@ -26,7 +26,8 @@ class FuzzyFuser(Fuser):
     out (``following``). ``inputs`` instead name the rule base's inputs in its order: cost
     labels, or confidences (``texture``, ``saturation``, ``noise``, ``blur``, ``blocking``,
     ``streak``,
-    ``margin:COST``, ``peak-ratio:COST``, ``lr:COST``; see docs/conventions.md). A rule base
+    ``margin:COST``, ``peak-ratio:COST``, ``lr:COST``, ``distinct:COST``, ``agree:COST``;
+    see docs/conventions.md). A rule base
     whose rules read one score each, joined by the product to confidences, is rated exactly
     at a few multiply-adds per voxel and score (``fuzzy.rated``). Else the first output of the rule base is the fused score: rated
     exactly per voxel when the rule base allows it (Sugeno rules on confidences alone, or
