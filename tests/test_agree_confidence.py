@@ -131,10 +131,9 @@ def _views(seed, shift=5, noise=0.0):
 def test_the_fuser_reads_it_per_pixel_and_only_where_a_rule_can_fire(registry, tmp_path):
     """A rule base whose rules on each cost fire where its agree:COST is High: the fused
     score is, at each pixel, the mean of the costs weighted by it (the exact rule base's);
-    fusion-learned's rules read it in no corner of a clean pair, so a pair that reads clean
-    never measures it (the fuser's planes for it are held at 0)."""
+    fusion-learned reads none, so the default never measures it (tests/test_learn_fusion.py:
+    nor does a rule base the recipe writes with a pixel lean, on a clean pair)."""
     from fusionstereo import fuzzy
-    from fusionstereo_plugins.fuser import distinct
     left, right = _views(3, noise=0.05)
     scores = {c: registry.create("cost", c, {}).score(left, right, (0, 10), SUPPORT)
               for c in ("census", "zncc")}
@@ -172,9 +171,4 @@ terms = [{ name = "Low", mf = "constant", params = [0.0] },
     seen = np.isfinite(want) & np.isfinite(out)
     assert seen.mean() > 0.8 and (rel["census"] < 1).any() and (rel["zncc"] < 1).any()
     np.testing.assert_allclose(out[seen], want[seen], atol=1e-5)
-    system = fuzzy.load("fusion-learned")
-    names = [v.name for v in system.inputs]
-    late = [i for i, n in enumerate(names) if n.startswith("agree:")]
-    assert len(late) == 3
-    clean = {names.index(n): np.zeros((1, 2, 3), np.float32) for n in ("noise", "blur", "blocking")}
-    assert not any(distinct.needed(system, i, clean) for i in late)
+    assert not any(v.name.startswith("agree:") for v in fuzzy.load("fusion-learned").inputs)

@@ -90,12 +90,22 @@ def test_a_pixel_lean_moves_the_weight_to_the_cost_that_agrees_there(tmp_path):
     for pixel, agree, want in ((1.0, 0.5, 0.0 * rating), (0.5, 0.5, rating / 3),
                                (1.0, 1.0, 0.5 * rating)):
         path = tmp_path / f"pixel-{pixel}.toml"
-        recipe.write({c: (np.array([1.0, 0.0, 1.0]), 0.0, 1.0, pixel) for c in recipe.CORNERS},
-                     path, BASE)
+        recipe.write({c: recipe.CLEAN if c == "clean" else (np.array([1.0, 0.0, 1.0]), 0.0, 1.0, pixel)
+                      for c in recipe.CORNERS}, path, BASE)
         system, _ = following.following(fuzzy.read(path), ["census", "gradient-sad"], "test")
         args = [x if v.name == "census" else np.zeros_like(x) if v.name == "gradient-sad"
                 else np.full_like(x, {**at, "agree:census": agree}[v.name]) for v in system.inputs]
         np.testing.assert_allclose(system.evaluate_exact(*args), want, atol=1e-9)
+    # its rules on agree:COST are in the degraded corners only: on a pair that reads clean
+    # none can fire, so the fuser does not measure it
+    from fusionstereo_plugins.fuser import distinct
+    names = [v.name for v in system.inputs]
+    late = [i for i, n in enumerate(names) if n.startswith("agree:")]
+    assert len(late) == 2
+    clean = {names.index(n): np.zeros((1, 2, 3), np.float32) for n in ("noise", "blur", "blocking")}
+    assert not any(distinct.needed(system, i, clean) for i in late)
+    noisy = {**clean, names.index("noise"): np.full((1, 2, 3), 0.9, np.float32)}
+    assert all(distinct.needed(system, i, noisy) for i in late)
 
 
 def test_a_cached_cell_follows_its_views_equalised_views_stages_and_code():
