@@ -120,8 +120,8 @@ class Fusion(Matcher):
                    f"pipeline {key} (docs/study-files.md)", nullable=True)
         for key in ("support", "segmenter", "costs", "fuser", "selector", "refiners")
     }
-    # a table, or a list of tables run in order: its shape is checked with the pipeline
-    parameters["equaliser"] = Param(object, copy.deepcopy(DEFAULT_PIPELINE["equaliser"]),
+    # a table, or a list of tables run in order; the tables are checked with the pipeline
+    parameters["equaliser"] = Param((dict, list), copy.deepcopy(DEFAULT_PIPELINE["equaliser"]),
                                     "pipeline equaliser: a table or a list of tables, in order "
                                     "(docs/study-files.md)", nullable=True)
     parameters["confidence"] = Param(dict, None, "how the per-pixel confidence is combined: "

@@ -77,6 +77,17 @@ def test_unknown_and_mistyped_parameters(registry):
         registry.create("segmenter", "slic", {"n_segments": 0})
 
 
+def test_a_parameter_of_two_shapes_names_both(registry):
+    """The matcher's equaliser is a table or a list of tables: its type says so in the
+    parameter table, and a value of neither shape is refused naming both."""
+    p = registry.info("matcher", "fusion").parameters["equaliser"]
+    assert p.describe()["type"] == "table or list"
+    assert p.validate(({"plugin": "denoise"},), "m.equaliser") == [{"plugin": "denoise"}]
+    assert p.validate({"plugin": "denoise"}, "m.equaliser") == {"plugin": "denoise"}
+    with pytest.raises(ParameterError, match=r"m.equaliser: expected table or list, got str"):
+        p.validate("denoise", "m.equaliser")
+
+
 class _FakeDist:
     name = "broken-plugin"
     version = "9.9"

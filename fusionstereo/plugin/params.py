@@ -34,9 +34,10 @@ class Param:
 
     Parameters
     ----------
-    type : type
-        int, float, str, bool, list or dict (a TOML table). An int parameter accepts a float
-        with an integer value; a float parameter accepts an int.
+    type : type or tuple of types
+        int, float, str, bool, list or dict (a TOML table), or a tuple of them where either
+        shape is valid (``(dict, list)``: a table or a list of tables). An int parameter
+        accepts a float with an integer value; a float parameter accepts an int.
     default : object
         The value when none is given. ``None`` with ``required=True`` means the user must give
         it; with ``nullable=True``, None is a valid value.
@@ -52,7 +53,7 @@ class Param:
     required, nullable : bool
     """
 
-    type: type
+    type: type | tuple
     default: Any = None
     doc: str = ""
     choices: tuple | None = None
@@ -64,7 +65,8 @@ class Param:
 
     @property
     def type_name(self) -> str:
-        return _TYPE_NAMES.get(self.type, self.type.__name__)
+        types = self.type if isinstance(self.type, tuple) else (self.type,)
+        return " or ".join(_TYPE_NAMES.get(t, t.__name__) for t in types)
 
     @property
     def rule(self) -> str | None:
@@ -108,6 +110,8 @@ class Param:
             value = list(value) if ok else value
         else:
             ok = isinstance(value, t)
+            if not ok and isinstance(t, tuple) and list in t and isinstance(value, tuple):
+                value, ok = list(value), True
         if not ok:
             raise ParameterError(
                 f"{where}: expected {self.type_name}, got {type(value).__name__} {value!r}")
