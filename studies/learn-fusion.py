@@ -76,7 +76,9 @@ GROUPS = {"noisy": ["noise-8"], "blurred": ["blur-2"], "streaked": ["motion-9"],
 # 185 cells, 13 minutes) the blurred corner takes zncc alone and the noisy one census and
 # gradient-sad half as they are: 5 of the 185 cells over the bound against 8, but one of the
 # 25 real degraded tuning cells of robustness.py over it (+0.52; mean 26.95 against 26.83 %),
-# so the twelve stay
+# so the twelve stay. Counting the real cells over the bound first instead does not help:
+# where one cost as it is is a real cell's best single cost its regret there is nil, so the
+# blurred-blocking corner then takes gradient-sad as it is, 15 of its 45 cells over
 SYNTHETIC = {"seeds": list(range(1, 13)), "width": 320, "height": 240, "max_disparity": 40,
              "n_objects": 5}
 SYNTHETIC_GROUPS = {c: GROUPS[c] for c in ("noisy", "blurred", "streaked", "blurred-blocking")}
@@ -240,6 +242,7 @@ def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None =
               f, base)
         files.append(str(f))
     bad = {c: [[] for _ in points] for c in GROUPS}
+    real = dict.fromkeys(GROUPS, 0)     # each corner's real cells (the first): for the report
     for name, params, groups in (("motorcycle", {}, GROUPS),
                                  ("middlebury", {"path": str(shared)}, GROUPS),
                                  ("synthetic", SYNTHETIC, SYNTHETIC_GROUPS)):
@@ -266,8 +269,9 @@ def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None =
                     if held is not None:
                         with atomic_path(held) as tmp:
                             Path(tmp).write_text(json.dumps(found))
+                    real[corner] += name != "synthetic"
                     log(f"{pid} {cond}: " + ", ".join(f"{bad[corner][k][-1]:.1f}" for k in range(len(points))))
-    return bad
+    return bad, real
 
 
 def figures(rulebase: Path, folder: Path) -> None:
@@ -348,7 +352,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         if args.cache:
             Path(args.cache).mkdir(parents=True, exist_ok=True)
-        means = search(Path(args.shared), default, Path(tmp),
+        means, real = search(Path(args.shared), default, Path(tmp),
                        lambda line: print(line, file=sys.stderr, flush=True),
                        Path(args.cache) if args.cache else None, leans)
     weights = {"clean": CLEAN}
@@ -358,9 +362,11 @@ def main() -> int:
         b = np.asarray(bad)
         r = regrets(b, points)
         regret, over = r.max(axis=1), (r > BOUND).sum(axis=1)
-        print(f"{corner} ({b.shape[1]} cells): " + ", ".join(
+        over_real = (r[:, :real[corner]] > BOUND).sum(axis=1)
+        print(f"{corner} ({b.shape[1]} cells, {real[corner]} real): " + ", ".join(
             f"({', '.join(f'{x:.2f}' for x in p)}; {share:g} as it is; lean {lean:g}; pixel "
-            f"{pixel:g}) mean {b[j].mean():.2f} worst {regret[j]:+.2f} over {over[j]}"
+            f"{pixel:g}) mean {b[j].mean():.2f} worst {regret[j]:+.2f} over {over[j]} "
+            f"({over_real[j]} real)"
             for j, (p, share, lean, pixel) in enumerate(points)) + f"; chosen {k}", flush=True)
     write(weights, Path(args.out), default)
     print(f"wrote {args.out}")
