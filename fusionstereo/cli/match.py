@@ -17,6 +17,7 @@ from .sequence import cmd_match_sequence, wants_sequence
 
 def cmd_match(args) -> int:
     from ..matching.api import load_pair, make_matcher, match_report, matcher_label  # deferred
+    from ..matching.cache import one_shot_cache  # deferred
     from ..matching.confidence import write_confidence  # deferred
     from ..matching.io import write_colour, write_disparity  # deferred
     if wants_sequence(args):
@@ -44,11 +45,12 @@ def cmd_match(args) -> int:
               f"{pair.disparities[1]}) with {matcher_label(matcher)} ...", file=sys.stderr,
               flush=True)
     t = time.perf_counter()
+    # a pipeline combines the confidence only for an output that uses it, and keeps no
+    # stage in memory: nothing in this process would read it again
+    options = {"cache": one_shot_cache()} if hasattr(matcher, "pipeline") else {}
     if hasattr(matcher, "pipeline") and not (args.confidence or args.ply):
-        # a pipeline combines the confidence only for an output that uses it
-        result = matcher.match(pair, confidence=False)
-    else:
-        result = matcher.match(pair)
+        options["confidence"] = False
+    result = matcher.match(pair, **options)
     report = match_report(pair, matcher, result, time.perf_counter() - t)
     if args.confidence and result.confidence is None:
         raise InputError(f"--confidence: matcher {matcher.name!r} gives no per-pixel confidence "

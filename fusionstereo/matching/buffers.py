@@ -3,16 +3,16 @@
 A match allocates a few volumes of a pair's size (each cost's scores, the fused input, SGM's
 costs and sums), and the system zeroes a large allocation's pages afresh on first touch,
 which costs more than some whole stages. ``empty_volume`` serves a request from an idle
-volume of the same size, as OpenCV's StereoSGBM keeps its buffer between calls. A volume is
-idle when nothing but this module refers to it, so an array a caller still holds is never
-handed out twice.
+volume of the same size (as OpenCV's StereoSGBM keeps its buffer between calls), else from
+the room of the smallest larger one this match let go (its fused scores' for SGM's costs and
+sums; from ``MIN_SHARE``). A volume is idle when nothing but this module refers to it, so an
+array a caller still holds is never handed out twice.
 
 The pool keeps what the current match (``begin_match()``) has asked for: a request that no
-idle volume fits lets go only the idle volumes this match has not claimed, so a match in
-strips keeps its strips' volumes and SGM's sums both. What is kept is bounded by
-``CAP_FRACTION`` of the physical memory (least recently used go first); requests below
-``MIN_BYTES`` or above ``MAX_BYTES`` go to ``np.empty``. ``release()`` lets the idle volumes
-go; ``FUSIONSTEREO_REUSE_BUFFERS=0`` turns reuse off; ``reserve`` makes them ahead.
+idle volume fits lets go only the idle volumes this match has not claimed. What is kept is
+bounded by ``CAP_FRACTION`` of the physical memory (least recently used go first); others go
+to ``np.empty``: below ``MIN_BYTES`` (unshared), above ``MAX_BYTES``, or all with
+``FUSIONSTEREO_REUSE_BUFFERS=0``. ``release()`` lets the idle ones go; ``reserve`` makes some ahead.
 """
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ from collections import Counter
 import numpy as np
 
 MIN_BYTES = 32 << 20
+MIN_SHARE = 8 << 20
 MAX_BYTES = 4 << 30
 CAP_FRACTION = 0.5
 _lock = threading.Condition()        # waited on for a volume that reserve() is making
@@ -88,13 +89,20 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
     dtype = np.dtype(dtype)
     shape = (int(shape),) if np.isscalar(shape) else tuple(int(s) for s in shape)
     nbytes = math.prod(shape) * dtype.itemsize
-    if not _ENABLED or nbytes < MIN_BYTES or nbytes > MAX_BYTES:
+    if not _ENABLED or nbytes < min(MIN_SHARE, MIN_BYTES) or nbytes > MAX_BYTES:
         return np.empty(shape, dtype)
     with _lock:
-        found = _take(nbytes)
+        found = _take(nbytes) if nbytes >= MIN_BYTES else None
         while found is None and _pending[nbytes]:
             _lock.wait()                # reserve() is making one of this size
             found = _take(nbytes)
+        if found is None:
+            room = _room(nbytes)
+            if room is not None:        # stays in the pool, in use while the view lives
+                _counts["reused"] += 1
+                return room[:nbytes].view(dtype).reshape(shape)
+        if found is None and nbytes < MIN_BYTES:
+            return np.empty(shape, dtype)
         if found is None:
             _evict(before=_current[0])
             cap = _cap()
@@ -110,6 +118,11 @@ def empty_volume(shape, dtype=np.float32) -> np.ndarray:
         return found.view(dtype).reshape(shape)
 
 
+def volume_bytes(shape, dtype) -> int:
+    """The bytes of a volume of ``shape`` and ``dtype``."""
+    return math.prod(int(n) for n in shape) * np.dtype(dtype).itemsize
+
+
 def _take(nbytes: int) -> np.ndarray | None:
     """An idle block of ``nbytes`` taken out of the pool (the lock held), or None."""
     for i in range(len(_pool)):
@@ -122,6 +135,19 @@ def _take(nbytes: int) -> np.ndarray | None:
     return None
 
 
+def _room(nbytes: int) -> np.ndarray | None:
+    """The smallest idle block larger than ``nbytes`` that the current match has claimed
+    (the lock held), or None."""
+    best = None
+    for i in range(len(_pool)):
+        block = _pool[i]
+        if (block.nbytes > nbytes and _match[i] == _current[0] and _idle(block)
+                and (best is None or block.nbytes < best.nbytes)):
+            best = block
+        del block
+    return best
+
+
 def reserve(volumes) -> threading.Thread | None:
     """Make the pooled volumes among ``volumes`` ((shape, dtype) each) that the pool lacks
     idle, in a thread of their own, their pages faulted in at once by the system; a request
@@ -132,8 +158,7 @@ def reserve(volumes) -> threading.Thread | None:
     Touched page by page, a new volume costs its first writer 0.7 ms a MB (a first match's
     scoring on Motorcycle, 0.2 s), where a match starts with work that leaves a core idle
     (numba's import and set-up)."""
-    sizes = [math.prod(int(n) for n in shape) * np.dtype(dtype).itemsize
-             for shape, dtype in volumes]
+    sizes = [volume_bytes(shape, dtype) for shape, dtype in volumes]
     sizes = [n for n in sizes if MIN_BYTES <= n <= MAX_BYTES]
     if not _ENABLED or not sizes:
         return None

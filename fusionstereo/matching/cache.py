@@ -97,10 +97,12 @@ def _note(line: str) -> None:
 
 class StageCache:
     def __init__(self, max_bytes: int = 2 << 30, folder: str | os.PathLike | None = None,
-                 enabled: bool = True, max_disk_item: int = 64 << 20):
+                 enabled: bool = True, max_disk_item: int = 64 << 20, memory: bool = True):
         self.max_bytes = max_bytes
         self.folder = Path(folder) if folder else None
         self.enabled = enabled
+        # False: nothing kept in memory (a process that matches once reads nothing again)
+        self.memory = memory
         # per-pixel score volumes (hundreds of MB) cost more to write and read than to compute
         self.max_disk_item = max_disk_item
         self._mem: OrderedDict[str, tuple[Any, int]] = OrderedDict()
@@ -176,6 +178,8 @@ class StageCache:
                   "memory only from now on")
 
     def _put(self, full: str, value: Any) -> None:
+        if not self.memory:
+            return
         size = _nbytes(value)
         with self._lock:
             if full in self._mem:
@@ -201,3 +205,9 @@ def default_cache() -> StageCache:
     if _default is None:
         _default = StageCache(folder=os.environ.get("FUSIONSTEREO_CACHE_DIR") or None)
     return _default
+
+
+def one_shot_cache() -> StageCache:
+    """The cache of a process that matches one pair: the folder of ``default_cache``'s,
+    nothing kept in memory, so that the match owns its score volumes (and may reuse them)."""
+    return StageCache(folder=os.environ.get("FUSIONSTEREO_CACHE_DIR") or None, memory=False)

@@ -292,12 +292,25 @@ class Pipeline:
         if self.eight_bit() or self.strip_rows(pair, support) is not None:
             return
         D = pair.disparities[1] - pair.disparities[0] + 1
-        wanted = []
-        for stage in (*self.costs.values(), self.selector):
-            volumes = getattr(stage, "volumes", None)
-            if volumes is not None:
-                wanted += volumes(pair.shape, D, support)
+
+        def volumes(stage):
+            of = getattr(stage, "volumes", None)
+            return [] if of is None else of(pair.shape, D, support)
+
+        wanted = [v for c in self.costs.values() for v in volumes(c)]
+        later = volumes(self.selector)
+        # the match's own scores, fused, leave all their volumes but the fused one for the
+        # selector's (buffers.empty_volume): those it need not make
+        room = sorted(buffers.volume_bytes(*v) for v in wanted)[1:]
+        if not (self.owns_scores() and room and len(later) <= len(room)
+                and room[0] >= buffers.MIN_BYTES
+                and all(buffers.volume_bytes(*v) <= room[0] for v in later)):
+            wanted += later
         buffers.reserve(wanted)
+
+    def owns_scores(self) -> bool:
+        """Whether the scores a match makes are its own alone (no cache keeps them)."""
+        return not self.cache.enabled or not self.cache.memory
 
     def margin(self, support: Support) -> int:
         return int(support.radius) + max(int(getattr(c, "row_reach", 0) or 0) for c in self.costs.values())
@@ -382,7 +395,12 @@ class Pipeline:
         elif rows is None:
             scores = self.score(seen, support)
             lap("score")
-            inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support))
+            # scores no cache holds are the match's own: the fuser may write over them, and
+            # they are let go once fused (as in strips), for the selector to reuse
+            own = self.owns_scores()
+            inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support, spare=own))
+            if own:
+                scores = {}
             lap("fuse")
             best, extras = self.selector.select(inputs, ds)
         else:
