@@ -183,3 +183,51 @@ def test_reserved_volumes_are_made_ahead_and_serve_the_match_that_asks(monkeypat
     assert buffers.reserve([((m,), np.uint8)]) is None          # the idle one serves it
     del got
     buffers.release()
+
+
+def test_a_request_takes_the_room_of_a_larger_volume_this_match_let_go():
+    buffers.release()
+    m = buffers.MIN_BYTES
+    buffers.begin_match()
+    earlier = empty_volume((2 * m,), np.uint8)
+    del earlier                                       # idle, but an earlier match's
+    buffers.begin_match()
+    big, bigger = empty_volume((2 * m,), np.uint8), empty_volume((3 * m,), np.uint8)
+    assert buffers.held() == (5 * m, 0)               # the earlier block went to big
+    held = empty_volume((m,), np.uint8)              # both in use: a block of its own
+    assert not np.shares_memory(held, big) and not np.shares_memory(held, bigger)
+    del held, big, bigger
+    before = buffers.counts()
+    sums = empty_volume((3 * m // 4,), np.uint16)    # the smallest larger idle one's room: 2 m
+    costs = empty_volume((buffers.MIN_SHARE,), np.uint8)     # below MIN_BYTES, shared too: m
+    assert buffers.counts() == {"allocated": before["allocated"], "reused": before["reused"] + 2}
+    assert buffers.held() == (3 * m, 3 * m)           # the 3 m block stays idle
+    sums[:] = 7
+    costs[:] = 9
+    assert (sums == 7).all()                          # the two rooms do not overlap
+    small = empty_volume((buffers.MIN_SHARE // 2,), np.uint8)    # below both: np.empty
+    assert buffers.held() == (3 * m, 3 * m) and small.size == buffers.MIN_SHARE // 2
+    del sums, costs
+    assert buffers.release() == 6 * m
+
+
+def test_a_one_shot_match_fuses_over_its_own_scores_with_the_same_map(registry):
+    from fusionstereo.matching.cache import StageCache, one_shot_cache
+    from fusionstereo.matching.pipeline import Pipeline
+
+    pair = registry.create("dataset", "synthetic", {"width": 400, "height": 300,
+                                                    "max_disparity": 80, "seeds": [2]}).load("seed-2")
+    cfg = registry.get("matcher", "fusion").default_pipeline()
+    made = []
+    for cache in (StageCache(), one_shot_cache()):
+        buffers.release()
+        before = buffers.counts()["allocated"]
+        made.append(Pipeline(cfg, cache=cache).run(pair))
+        made[-1].allocated = buffers.counts()["allocated"] - before
+        del cache
+    kept, own = made
+    assert np.array_equal(kept.values, own.values, equal_nan=True)
+    # a cache keeps the three costs' volumes: the fused one is a fourth; a one-shot match
+    # writes it over one of its costs', and SGM's costs and sums take the others' room
+    assert (kept.allocated, own.allocated) == (4, 3)
+    buffers.release()

@@ -166,3 +166,13 @@ def test_match_with_an_unwritable_cache_dir_says_one_line_and_succeeds(tmp_path,
     assert code == 0 and "bad1" in json.loads(out.out)
     assert len(lines) == 1 and "cannot write to" in lines[0] and "afile" in lines[0], lines
     assert (tmp_path / "afile").read_bytes() == before
+
+
+def test_a_cache_without_memory_keeps_nothing_it_computed(tmp_path):
+    from fusionstereo.matching.cache import StageCache
+
+    calls = []
+    cache = StageCache(memory=False)
+    for _ in range(2):
+        assert cache.get_or_compute("score", "k", lambda: calls.append(1) or np.ones(3)).sum() == 3
+    assert len(calls) == 2 and cache.misses == 2
