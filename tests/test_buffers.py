@@ -208,7 +208,15 @@ def test_a_request_takes_the_room_of_a_larger_volume_this_match_let_go():
     small = empty_volume((buffers.MIN_SHARE // 2,), np.uint8)    # below both: np.empty
     assert buffers.held() == (3 * m, 3 * m) and small.size == buffers.MIN_SHARE // 2
     del sums, costs
-    assert buffers.release() == 6 * m
+    # a block made ahead for a request of its own is not another's room until it served it
+    buffers.reserve([((4 * m,), np.uint8)]).join()
+    before = buffers.counts()
+    costs = empty_volume((7 * m // 2,), np.uint8)   # only the 4 m one is larger: a new one
+    sums = empty_volume((4 * m,), np.uint8)
+    assert buffers.counts()["allocated"] == before["allocated"] + 1
+    assert buffers.held() == (15 * m // 2, 6 * m) and not np.shares_memory(costs, sums)
+    del sums, costs
+    assert buffers.release() == 27 * m // 2
 
 
 def test_a_one_shot_match_fuses_over_its_own_scores_with_the_same_map(registry):

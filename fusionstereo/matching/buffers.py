@@ -33,6 +33,7 @@ _lock = threading.Condition()        # waited on for a volume that reserve() is 
 _pending: Counter = Counter()        # byte size -> volumes of that size reserve() is making
 _pool: list[np.ndarray] = []         # uint8 blocks, least recently handed out first
 _match: list[int] = []               # the match that last claimed each block of _pool
+_promised: set[int] = set()          # ids of blocks reserve() made, not yet handed out
 _current = [0]
 _counts = {"allocated": 0, "reused": 0}
 _ENABLED = os.environ.get("FUSIONSTEREO_REUSE_BUFFERS", "1") != "0"
@@ -130,6 +131,7 @@ def _take(nbytes: int) -> np.ndarray | None:
         if block.nbytes == nbytes and _idle(block):
             _match.pop(i)
             _counts["reused"] += 1
+            _promised.discard(id(block))
             return _pool.pop(i)
         del block
     return None
@@ -137,11 +139,12 @@ def _take(nbytes: int) -> np.ndarray | None:
 
 def _room(nbytes: int) -> np.ndarray | None:
     """The smallest idle block larger than ``nbytes`` that the current match has claimed
-    (the lock held), or None."""
+    and used (the lock held: not one reserve() made for a request of its own), or None."""
     best = None
     for i in range(len(_pool)):
         block = _pool[i]
-        if (block.nbytes > nbytes and _match[i] == _current[0] and _idle(block)
+        if (block.nbytes > nbytes and _match[i] == _current[0] and id(block) not in _promised
+                and _idle(block)
                 and (best is None or block.nbytes < best.nbytes)):
             best = block
         del block
@@ -191,6 +194,7 @@ def reserve(volumes) -> threading.Thread | None:
                 with _lock:
                     if block is not None:
                         _pool.append(block)
+                        _promised.add(id(block))
                         _match.append(match)
                         _counts["allocated"] += 1
                     _pending[n] -= 1
@@ -227,7 +231,7 @@ def _evict(before: int | None = None, limit: float = 0.0) -> int:
             freed += block.nbytes
             total -= block.nbytes
             del block
-            _pool.pop(i)
+            _promised.discard(id(_pool.pop(i)))
             _match.pop(i)
             continue
         del block
