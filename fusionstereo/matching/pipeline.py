@@ -302,7 +302,7 @@ class Pipeline:
         # the match's own scores, fused, leave all their volumes but the fused one for the
         # selector's (buffers.empty_volume): those it need not make
         room = sorted(buffers.volume_bytes(*v) for v in wanted)[1:]
-        if not (self.owns_scores() and room and len(later) <= len(room)
+        if not (self.owns_scores() and self.fuser is not None and room and len(later) <= len(room)
                 and room[0] >= buffers.MIN_BYTES
                 and all(buffers.volume_bytes(*v) <= room[0] for v in later)):
             wanted += later

@@ -231,7 +231,9 @@ class ConditionContext:
 @dataclass
 class RefineContext:
     """What a refiner may use: the pair, the left segmentation (or None), the right view's
-    disparity map computed on demand (right x matches left x + d), and the scores."""
+    disparity map computed on demand (right x matches left x + d), and the scores and fused
+    inputs where the match keeps them (``extras``; empty in strips, on the 8-bit path, and
+    the scores once a match fused over its own)."""
 
     pair: StereoPair
     segmentation: Segmentation | None
