@@ -54,10 +54,13 @@ class _Moments(TermCost):
     def score(self, left, right, disparities, support):
         # the fused kernel; terms and finish above are the reference it is tested against
         fl, fr = self.features(left)[0], self.features(right)[0]
-        l64 = fl.astype(np.float64)    # L^2 in float32 would lose a small window's variance
+        # L and L^2 in float64 (L^2 in float32 would lose a small window's variance), made
+        # in their one array
+        fixed = np.empty((2, *fl.shape), np.float64)
+        fixed[0] = fl
+        np.multiply(fixed[0], fixed[0], out=fixed[1])
         return kernels.score(kernels.moment_scores, fl, fr, disparities, support, left.shape[:2],
-                             self.zero_mean, fixed=np.stack([l64, l64 * l64]),
-                             rows=kernels.moment_scores3)
+                             self.zero_mean, fixed=fixed, rows=kernels.moment_scores3)
 
 
 class NCC(_Moments):
