@@ -219,7 +219,7 @@ def test_a_request_takes_the_room_of_a_larger_volume_this_match_let_go():
     assert buffers.release() == 27 * m // 2
 
 
-def test_a_one_shot_match_fuses_over_its_own_scores_with_the_same_map(registry):
+def test_a_one_shot_match_lends_its_fused_scores_room_to_sgm_with_the_same_map(registry):
     from fusionstereo.matching.cache import StageCache, one_shot_cache
     from fusionstereo.matching.pipeline import Pipeline
 
@@ -229,13 +229,14 @@ def test_a_one_shot_match_fuses_over_its_own_scores_with_the_same_map(registry):
     made = []
     for cache in (StageCache(), one_shot_cache()):
         buffers.release()
-        before = buffers.counts()["allocated"]
+        before = buffers.counts()
         made.append(Pipeline(cfg, cache=cache).run(pair))
-        made[-1].allocated = buffers.counts()["allocated"] - before
+        made[-1].counts = {k: buffers.counts()[k] - before[k] for k in before}
         del cache
     kept, own = made
     assert np.array_equal(kept.values, own.values, equal_nan=True)
-    # a cache keeps the three costs' volumes: the fused one is a fourth; a one-shot match
-    # writes it over one of its costs', and SGM's costs and sums take the others' room
-    assert (kept.allocated, own.allocated) == (4, 3)
+    # both make the three costs' volumes and the fused one; where no cache keeps the costs'
+    # (a one-shot match), SGM's 8-bit costs and sums take two of them once fused
+    assert kept.counts["allocated"] == own.counts["allocated"] == 4
+    assert own.counts["reused"] - kept.counts["reused"] == 2
     buffers.release()

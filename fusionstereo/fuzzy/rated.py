@@ -243,12 +243,10 @@ def confidence_rows(planes: list[np.ndarray], n: int) -> np.ndarray:
     return np.stack([np.asarray(p, np.float64).reshape(n) for p in planes], axis=1)
 
 
-def rate(system: FuzzySystem, planes: list[np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
+def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     """The first output over a volume: ``planes`` one per input, a score (D x region) or a
     per-region input (1 x region); float32 D x region, NaN where any input is NaN. The
-    system must be of this module's form (``unsupported`` gives None). ``out``: a C-contiguous
-    float32 D x region array to write it into, which may be one of the score planes (each
-    voxel of them is read before its own is written); else a new one."""
+    system must be of this module's form (``unsupported`` gives None)."""
     per_region = tuple(p.shape[0] == 1 for p in planes)
     reason = unsupported(system, per_region)
     if reason:
@@ -319,12 +317,7 @@ def rate(system: FuzzySystem, planes: list[np.ndarray], out: np.ndarray | None =
     # exact one is 0 (no rule fires), a bound of which G's largest strengths give
     top = G.max(axis=0)
     floor = 1e-12 * max(float(top @ (np.abs(den_r).sum(axis=(1, 2)) + np.abs(base_b))), 1e-30)
-    if out is None:
-        out = empty_volume((D, n), np.float32)
-    elif out.shape != (D, *region) or out.dtype != np.float32 or not out.flags.c_contiguous:
-        raise ValueError(f"out: a C-contiguous float32 {(D, *region)} array expected, got "
-                         f"{out.dtype} {out.shape}")
-    out = out.reshape(D, n)
+    out = empty_volume((D, n), np.float32)
     by_knot = tuple(np.ascontiguousarray(knot_table[:, j], dtype) for j in range(M))
     _rated_volume(planes_c, lo, hi, by_knot, np.ascontiguousarray(G), num_r, den_r,
                   np.stack([base_a, base_b], axis=1), nan, const_den, system.defuzz == "wtaver",

@@ -299,8 +299,8 @@ class Pipeline:
 
         wanted = [v for c in self.costs.values() for v in volumes(c)]
         later = volumes(self.selector)
-        # the match's own scores, fused, leave all their volumes but the fused one for the
-        # selector's (buffers.empty_volume): those it need not make
+        # the match's own scores, fused and let go, leave their volumes (all but one, should
+        # the fuser write over one) for the selector's (buffers.empty_volume)
         room = sorted(buffers.volume_bytes(*v) for v in wanted)[1:]
         if not (self.owns_scores() and self.fuser is not None and room and len(later) <= len(room)
                 and room[0] >= buffers.MIN_BYTES
@@ -395,11 +395,9 @@ class Pipeline:
         elif rows is None:
             scores = self.score(seen, support)
             lap("score")
-            # scores no cache holds are the match's own: the fuser may write over them, and
-            # they are let go once fused (as in strips), for the selector to reuse
-            own = self.owns_scores()
-            inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support, spare=own))
-            if own:
+            inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support))
+            if self.owns_scores():
+                # let go once fused (as in strips): the selector's volumes take their room
                 scores = {}
             lap("fuse")
             best, extras = self.selector.select(inputs, ds)

@@ -233,7 +233,7 @@ class RefineContext:
     """What a refiner may use: the pair, the left segmentation (or None), the right view's
     disparity map computed on demand (right x matches left x + d), and the scores and fused
     inputs where the match keeps them (``extras``; empty in strips, on the 8-bit path, and
-    the scores once a match fused over its own)."""
+    the scores once a match that owns them has fused them)."""
 
     pair: StereoPair
     segmentation: Segmentation | None
@@ -251,9 +251,7 @@ class FuseContext:
     cover, when the pair is matched in strips of rows (None: all; the views then hold a
     margin of rows around the strip, so that windows see what they would whole); ``pair``:
     the whole pair's (left, right) views when these are a strip's, for measures of the pair
-    (None: ``left`` and ``right`` are whole); ``spare``: the scores' volumes are the match's
-    own and nothing reads them after the fuser, which may write its output over one of them
-    rather than touch a new volume.
+    (None: ``left`` and ``right`` are whole).
     """
 
     left: np.ndarray
@@ -261,7 +259,6 @@ class FuseContext:
     support: object
     rows: tuple[int, int] | None = None
     pair: tuple[np.ndarray, np.ndarray] | None = None
-    spare: bool = False
 
     def whole(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole pair's (left, right) views, in strips as whole."""

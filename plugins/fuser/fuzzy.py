@@ -102,7 +102,7 @@ class FuzzyFuser(Fuser):
         # the system's own exact paths first (the same numbers as before for two costs)
         if (not all(per_region) and not rated.unsupported(system, per_region)
                 and (any(per_region) or volume.separable_inputs(system, per_region) is None)):
-            fused = rated.rate(system, planes, out=_spare(planes, per_region, context))
+            fused = rated.rate(system, planes)
         else:
             fused = system.rate(*planes, tolerance=self.tolerance)
         lo, hi = system.outputs[0].range
@@ -182,15 +182,6 @@ class FuzzyFuser(Fuser):
         if kind in confidence.PAIR_CURVE:
             return _pair_plane(self._distinct(name, scores, context), sc.values)
         return confidence.curve_confidence(kind, sc.values, sc.disparities)[None]
-
-
-def _spare(planes, per_region, context) -> np.ndarray | None:
-    """A score plane that the fused volume may be written over (``FuseContext.spare``), or
-    None: a new volume."""
-    if context is None or not context.spare:
-        return None
-    return next((p for p, one in zip(planes, per_region) if not one and p.dtype == np.float32
-                 and p.flags.c_contiguous and p.flags.writeable), None)
 
 
 def _pair_plane(value: float, volume: np.ndarray) -> np.ndarray:
