@@ -298,6 +298,7 @@ class Pipeline:
             return [] if of is None else of(pair.shape, D, support)
 
         wanted = [v for c in self.costs.values() for v in volumes(c)]
+        fused = volumes(self.fuser)
         later = volumes(self.selector)
         # the match's own scores, fused and let go, leave their volumes (all but one, should
         # the fuser write over one) for the selector's (buffers.empty_volume)
@@ -306,7 +307,7 @@ class Pipeline:
                 and room[0] >= buffers.MIN_BYTES
                 and all(buffers.volume_bytes(*v) <= room[0] for v in later)):
             wanted += later
-        buffers.reserve(wanted)
+        buffers.reserve(wanted + fused)
 
     def owns_scores(self) -> bool:
         """Whether the scores a match makes are its own alone (no cache keeps them)."""

@@ -69,6 +69,11 @@ class FuzzyFuser(Fuser):
     def system(self):
         return fuzzy.load_adjusted(self.rulebase, where="fuser 'fuzzy'", **fuzzy.adjustments(self.params))
 
+    @staticmethod
+    def volumes(shape, n_disparities, support) -> list:
+        """The fused volume ``fuse`` asks the scratch pool for (pixel support)."""
+        return [((n_disparities, *shape), np.float32)] if support.mode == "pixels" else []
+
     def fuse(self, scores, context=None):
         system = self.system()
         where = "fuser 'fuzzy'"
