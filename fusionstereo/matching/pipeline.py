@@ -284,7 +284,7 @@ class Pipeline:
 
     def reserve(self, pair: StereoPair) -> None:
         """Have the scratch pool make ahead, in a thread of its own, the volumes this match
-        of ``pair`` will ask for, as its costs and selector say (``volumes(shape,
+        of ``pair`` will ask for, as its costs, fuser and selector say (``volumes(shape,
         n_disparities, support)``, where a stage has it), while the match starts
         (buffers.reserve). Only a match scored whole through the float volumes: strips
         and the 8-bit path ask for others."""
