@@ -183,3 +183,60 @@ def test_reserved_volumes_are_made_ahead_and_serve_the_match_that_asks(monkeypat
     assert buffers.reserve([((m,), np.uint8)]) is None          # the idle one serves it
     del got
     buffers.release()
+
+
+def test_a_request_takes_the_room_of_a_larger_volume_this_match_let_go():
+    buffers.release()
+    m = buffers.MIN_BYTES
+    buffers.begin_match()
+    earlier = empty_volume((2 * m,), np.uint8)
+    del earlier                                       # idle, but an earlier match's
+    buffers.begin_match()
+    big, bigger = empty_volume((2 * m,), np.uint8), empty_volume((3 * m,), np.uint8)
+    assert buffers.held() == (5 * m, 0)               # the earlier block went to big
+    held = empty_volume((m,), np.uint8)              # both in use: a block of its own
+    assert not np.shares_memory(held, big) and not np.shares_memory(held, bigger)
+    del held, big, bigger
+    before = buffers.counts()
+    sums = empty_volume((3 * m // 4,), np.uint16)    # the smallest larger idle one's room: 2 m
+    costs = empty_volume((buffers.MIN_SHARE,), np.uint8)     # below MIN_BYTES, shared too: m
+    assert buffers.counts() == {"allocated": before["allocated"], "reused": before["reused"] + 2}
+    assert buffers.held() == (3 * m, 3 * m)           # the 3 m block stays idle
+    sums[:] = 7
+    costs[:] = 9
+    assert (sums == 7).all()                          # the two rooms do not overlap
+    small = empty_volume((buffers.MIN_SHARE // 2,), np.uint8)    # below both: np.empty
+    assert buffers.held() == (3 * m, 3 * m) and small.size == buffers.MIN_SHARE // 2
+    del sums, costs
+    # a block made ahead for a request of its own is not another's room until it served it
+    buffers.reserve([((4 * m,), np.uint8)]).join()
+    before = buffers.counts()
+    costs = empty_volume((7 * m // 2,), np.uint8)   # only the 4 m one is larger: a new one
+    sums = empty_volume((4 * m,), np.uint8)
+    assert buffers.counts()["allocated"] == before["allocated"] + 1
+    assert buffers.held() == (15 * m // 2, 6 * m) and not np.shares_memory(costs, sums)
+    del sums, costs
+    assert buffers.release() == 27 * m // 2
+
+
+def test_a_one_shot_match_lends_its_fused_scores_room_to_sgm_with_the_same_map(registry):
+    from fusionstereo.matching.cache import StageCache, one_shot_cache
+    from fusionstereo.matching.pipeline import Pipeline
+
+    pair = registry.create("dataset", "synthetic", {"width": 400, "height": 300,
+                                                    "max_disparity": 80, "seeds": [2]}).load("seed-2")
+    cfg = registry.get("matcher", "fusion").default_pipeline()
+    made = []
+    for cache in (StageCache(), one_shot_cache()):
+        buffers.release()
+        before = buffers.counts()
+        made.append(Pipeline(cfg, cache=cache).run(pair))
+        made[-1].counts = {k: buffers.counts()[k] - before[k] for k in before}
+        del cache
+    kept, own = made
+    assert np.array_equal(kept.values, own.values, equal_nan=True)
+    # both make the three costs' volumes and the fused one; where no cache keeps the costs'
+    # (a one-shot match), SGM's 8-bit costs and sums take two of them once fused
+    assert kept.counts["allocated"] == own.counts["allocated"] == 4
+    assert own.counts["reused"] - kept.counts["reused"] == 2
+    buffers.release()

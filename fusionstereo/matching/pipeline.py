@@ -284,7 +284,7 @@ class Pipeline:
 
     def reserve(self, pair: StereoPair) -> None:
         """Have the scratch pool make ahead, in a thread of its own, the volumes this match
-        of ``pair`` will ask for, as its costs and selector say (``volumes(shape,
+        of ``pair`` will ask for, as its costs, fuser and selector say (``volumes(shape,
         n_disparities, support)``, where a stage has it), while the match starts
         (buffers.reserve). Only a match scored whole through the float volumes: strips
         and the 8-bit path ask for others."""
@@ -292,12 +292,26 @@ class Pipeline:
         if self.eight_bit() or self.strip_rows(pair, support) is not None:
             return
         D = pair.disparities[1] - pair.disparities[0] + 1
-        wanted = []
-        for stage in (*self.costs.values(), self.selector):
-            volumes = getattr(stage, "volumes", None)
-            if volumes is not None:
-                wanted += volumes(pair.shape, D, support)
-        buffers.reserve(wanted)
+
+        def volumes(stage):
+            of = getattr(stage, "volumes", None)
+            return [] if of is None else of(pair.shape, D, support)
+
+        wanted = [v for c in self.costs.values() for v in volumes(c)]
+        fused = volumes(self.fuser)
+        later = volumes(self.selector)
+        # the match's own scores, fused and let go, leave their volumes (all but one, should
+        # the fuser write over one) for the selector's (buffers.empty_volume)
+        room = sorted(buffers.volume_bytes(*v) for v in wanted)[1:]
+        if not (self.owns_scores() and self.fuser is not None and room and len(later) <= len(room)
+                and room[0] >= buffers.MIN_BYTES
+                and all(buffers.volume_bytes(*v) <= room[0] for v in later)):
+            wanted += later
+        buffers.reserve(wanted + fused)
+
+    def owns_scores(self) -> bool:
+        """Whether the scores a match makes are its own alone (no cache keeps them)."""
+        return not self.cache.enabled or not self.cache.memory
 
     def margin(self, support: Support) -> int:
         return int(support.radius) + max(int(getattr(c, "row_reach", 0) or 0) for c in self.costs.values())
@@ -383,6 +397,9 @@ class Pipeline:
             scores = self.score(seen, support)
             lap("score")
             inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support))
+            if self.owns_scores():
+                # let go once fused (as in strips): the selector's volumes take their room
+                scores = {}
             lap("fuse")
             best, extras = self.selector.select(inputs, ds)
         else:
