@@ -8,7 +8,7 @@ Per cell (Motorcycle, the four shared Middlebury scenes and synthetic tuning sce
 1 to N, rendered as studies/cost-predictors.py renders them, under noise-8, blur-2, motion-9,
 jpeg-15 and blur-jpeg) it keeps the default pipeline's map and each single-cost pipeline's
 (census, zncc, gradient-sad alone: cost-predictors' singles), with the right-view winners of
-each one's SGM, in ``--maps`` (one npz a cell, so a rerun only matches what is missing).
+each one's SGM, in ``--maps`` (one npz a cell, so a rerun only matches what is missing or was kept by other code).
 Then it scores each combination rule of ``rules``, per pixel over those maps, and a learned
 selector (a conditional logit over the four maps, ``features``) in two folds: mean bad1, the
 cells more than 0.5 point over the cell's best single cost (issue 38 item 5's bound) and the
@@ -26,6 +26,7 @@ import numpy as np
 
 from fusionstereo import get_registry
 from fusionstereo.matching.conditions import apply_named
+from fusionstereo.matching.cache import source_digest
 from fusionstereo.matching.io import atomic_path
 from fusionstereo.matching.metrics import evaluate
 from fusionstereo.matching.pipeline import Pipeline
@@ -241,35 +242,45 @@ def table(rows: list[dict], names: list[str]) -> None:
             for c in [*CONDITIONS, "all"]) + " |")
 
 
+def current(f: Path, code: str) -> bool:
+    """Whether a cell's maps were kept by this code (``source_digest``): a change of a cost,
+    SGM or a refiner matches the cell again."""
+    if not f.exists():
+        return False
+    with np.load(f) as z:
+        return "code" in z.files and str(z["code"]) == code
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--maps", default="/tmp/consensus-maps")
     ap.add_argument("--shared", default=str(ROOT.parent / "shared" / "data" / "middlebury-2005"))
     ap.add_argument("--seeds", type=int, default=40)
-    ap.add_argument("--score-only", action="store_true", help="score the maps already kept")
+    ap.add_argument("--score-only", action="store_true", help="score the maps already kept, by whatever code")
     ap.add_argument("--learn", action=argparse.BooleanOptionalAction, default=True,
                     help="also fit and score the learned selector (two folds)")
     args = ap.parse_args()
     folder = Path(args.maps)
     folder.mkdir(parents=True, exist_ok=True)
     reg = get_registry()
+    code = source_digest()
     rows = []
     for label, ds in predictors.cells(reg, Path(args.shared), args.seeds):
         for pid in ds.pairs():
             base = None
             for cond in CONDITIONS:
                 f = folder / f"{label}-{pid}-{cond}.npz"
-                if not f.exists():
-                    if args.score_only:
-                        continue
+                if args.score_only and not f.exists():
+                    continue
+                if not args.score_only and not current(f, code):
                     base = base or ds.load(pid)
                     cell = collect(apply_named(base, cond, reg, dataset=ds, pair_id=pid), reg)
                     with atomic_path(f) as tmp:
                         with open(tmp, "wb") as fh:
-                            np.savez_compressed(fh, **cell)
+                            np.savez_compressed(fh, code=np.array(code), **cell)
                     print(f"{label} {pid} {cond}", file=sys.stderr, flush=True)
                 with np.load(f) as z:
-                    cell = {k: z[k] for k in z.files}
+                    cell = {k: z[k] for k in z.files if k != "code"}
                 bad = {n: evaluate(m, cell["gt"])["bad1"] for n, m in rules(cell).items()}
                 best = min(evaluate(cell[c], cell["gt"])["bad1"] for c in COSTS)
                 seed = int(pid.split("-")[-1]) if label == "synthetic" else 0
@@ -289,7 +300,7 @@ def main() -> int:
         for i, fold in enumerate(folds):
             for r in fold:
                 with np.load(r["file"]) as z:
-                    cell = {k: z[k] for k in z.files}
+                    cell = {k: z[k] for k in z.files if k != "code"}
                 other, inside = select(cell, weights[1 - i], every)
                 r["bad1"]["learned selector (2-fold)"] = evaluate(other, cell["gt"])["bad1"]
                 r["bad1"]["learned selector (in sample)"] = evaluate(inside, cell["gt"])["bad1"]

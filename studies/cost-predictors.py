@@ -34,7 +34,8 @@ Prints, for the real and the synthetic cells apart, per predictor and condition 
 the cost of its largest value (ties: the first of COSTS) is the cell's best single cost and
 the regret (bad1 of the chosen cost's pipeline over the best single's), mean and worst;
 beside them each cost alone and one cost per condition. Every cell's figures are cached in
-``--cache`` (one JSON file per cell), so a rerun only measures what is missing.
+``--cache`` (one JSON file per cell, with the digest of the code that measured it), so a
+rerun only measures what is missing or was measured by other code.
 """
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from fusionstereo import get_registry
-from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.cache import StageCache, source_digest
 from fusionstereo.matching.conditions import apply_named
 from fusionstereo.matching.io import atomic_path
 from fusionstereo.matching.metrics import evaluate_pair
@@ -293,14 +294,16 @@ def main() -> int:
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     reg = get_registry()
+    code = source_digest()
     rows = []
     for label, ds in cells(reg, Path(args.shared), args.seeds):
         for pid in ds.pairs():
             base = None
             for cond in CONDITIONS:
                 f = cache / f"{label}-{pid}-{cond}.json"
-                found = json.loads(f.read_text()) if f.exists() else {
-                    "dataset": label, "pair": pid, "condition": cond}
+                found = json.loads(f.read_text()) if f.exists() else {}
+                if found.get("code") != code:       # kept by other code: measured again
+                    found = {"dataset": label, "pair": pid, "condition": cond, "code": code}
                 complete = all(c in found.get(p, {}) for p in ["bad1", *PREDICTORS, *CONSENSUS]
                                for c in COSTS)
                 if not complete and not (args.only and label not in args.only.split(",")):

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from fusionstereo import fuzzy, get_registry
-from fusionstereo.matching.cache import StageCache
+from fusionstereo.matching.cache import StageCache, source_digest
 from fusionstereo.matching.conditions import apply_named
 from fusionstereo.matching.io import atomic_path
 from fusionstereo.matching.metrics import evaluate_pair
@@ -85,7 +85,7 @@ SYNTHETIC_GROUPS = {c: GROUPS[c] for c in ("noisy", "blurred", "streaked", "blur
 LEANS = (0.5, 1.0)        # the shares of a cost's weight that its distinct:COST Low takes
 # the shares of a cost's weight that its agree:COST Low may take (--pixel-leans); none by
 # default: on the 225 degraded tuning cells a pixel lean added to the shipped corners put 2
-# to 5 real cells over the bound (docs/fuzzy-fusion.md), so the shipped rules read none
+# to 6 real cells over the bound (docs/fuzzy-fusion.md), so the shipped rules read none
 PIXEL_LEANS = ()
 BOUND = 0.5               # points bad1 a corner's vector may lose to a cell's best single cost
 COST_WEIGHT = 0.5      # the template's trust: a cost nobody learned weighs half the best
@@ -204,20 +204,11 @@ def pipeline(rulebase: str) -> dict:
     return config
 
 
-def code_digest() -> str:
-    """The sources a cell's figures follow from: the package's and the built-in plugins'."""
-    h = hashlib.sha1()
-    for folder in (ROOT / "fusionstereo", ROOT / "plugins"):
-        for f in sorted(folder.rglob("*.py")):
-            h.update(f.read_bytes())
-    return h.hexdigest()
-
-
 def cell_key(pair, seen, config: dict, code: str) -> str:
     """What a point's bad1 on a cell follows from, hashed: the pair (its views, ground truth
     and disparities), the views the equalisers give the costs (so a change of the equalisers
     that leaves the cell's views as they were keeps its figures), the other stages and the
-    code (``code_digest``)."""
+    code (``source_digest``)."""
     h = hashlib.sha1(json.dumps({k: v for k, v in config.items() if k not in ("equaliser", "fuser")},
                                 sort_keys=True).encode())
     h.update(code.encode())
@@ -234,7 +225,7 @@ def search(shared: Path, base: Path, folder: Path, log, cache_dir: Path | None =
     back where a cell and a point were measured before; ``pixel_leans``: as ``mixture``'s."""
     reg = get_registry()
     points = mixture(pixel_leans)
-    code = code_digest() if cache_dir is not None else ""
+    code = source_digest() if cache_dir is not None else ""
     files = []
     for k, (w, share, lean, pixel) in enumerate(points):   # each point as a rule base whose degraded corners agree
         f = folder / f"point-{k}.toml"

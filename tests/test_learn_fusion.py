@@ -125,4 +125,4 @@ def test_a_cached_cell_follows_its_views_equalised_views_stages_and_code():
     assert key != recipe.cell_key(pair, other, config, "code")
     assert key != recipe.cell_key(pair, pair, dict(config, selector={"plugin": "argmax"}), "code")
     assert key != recipe.cell_key(pair, pair, config, "changed code")
-    assert recipe.code_digest() == recipe.code_digest()
+    assert recipe.source_digest() == recipe.source_digest()

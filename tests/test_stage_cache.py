@@ -176,3 +176,20 @@ def test_a_cache_without_memory_keeps_nothing_it_computed(tmp_path):
     for _ in range(2):
         assert cache.get_or_compute("score", "k", lambda: calls.append(1) or np.ones(3)).sum() == 3
     assert len(calls) == 2 and cache.misses == 2
+
+
+def test_the_source_digest_follows_every_python_source_of_the_packages(tmp_path, monkeypatch):
+    """A script's kept figures are measured again when any source changes, not otherwise."""
+    from fusionstereo.matching.cache import source_digest
+    pkg = tmp_path / "digest_pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "k.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    first = source_digest(("digest_pkg",))
+    assert source_digest(("digest_pkg",)) == first
+    (pkg / "notes.txt").write_text("not a source")
+    assert source_digest(("digest_pkg",)) == first
+    (pkg / "sub" / "k.py").write_text("X = 2\n")
+    assert source_digest(("digest_pkg",)) != first
+    assert source_digest() != source_digest(("digest_pkg",))

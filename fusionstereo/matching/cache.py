@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.util
 import json
 import os
 import sys
@@ -35,6 +36,19 @@ TYPES = {"Segmentation": Segmentation, "Scores": Scores}
 
 def make_key(*parts: str) -> str:
     return hashlib.sha1("\x1f".join(parts).encode()).hexdigest()[:24]
+
+
+def source_digest(packages=("fusionstereo", "fusionstereo_plugins")) -> str:
+    """The sha1 of every Python source of ``packages`` (found, not imported), in path order:
+    what a figure a script keeps across runs follows from, so that a change of the code
+    measures it again."""
+    h = hashlib.sha1()
+    for name in packages:
+        spec = importlib.util.find_spec(name)
+        for folder in spec.submodule_search_locations or []:
+            for f in sorted(Path(folder).rglob("*.py")):
+                h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def _nbytes(value: Any) -> int:
