@@ -300,8 +300,8 @@ class Pipeline:
         wanted = [v for c in self.costs.values() for v in volumes(c)]
         fused = volumes(self.fuser)
         later = volumes(self.selector)
-        # the match's own scores, fused and let go, leave their volumes (all but one, should
-        # the fuser write over one) for the selector's (buffers.empty_volume)
+        # the match's own scores, fused and let go, leave their volumes for the selector's
+        # (buffers.empty_volume); all but one, as a fuser may hand one on as its output
         room = sorted(buffers.volume_bytes(*v) for v in wanted)[1:]
         if not (self.owns_scores() and self.fuser is not None and room and len(later) <= len(room)
                 and room[0] >= buffers.MIN_BYTES
