@@ -38,10 +38,16 @@ def make_key(*parts: str) -> str:
     return hashlib.sha1("\x1f".join(parts).encode()).hexdigest()[:24]
 
 
-def source_digest(packages=("fusionstereo", "fusionstereo_plugins")) -> str:
-    """The sha1 of every Python source of ``packages`` (found, not imported), in path order:
+def source_digest(packages=None) -> str:
+    """The sha1 of every Python source of ``packages`` (found, not imported), in path order;
+    by default this package and every package an installed plugin's entry point names:
     what a figure a script keeps across runs follows from, so that a change of the code
     measures it again."""
+    if packages is None:
+        from importlib.metadata import entry_points  # deferred: only scripts that keep figures
+        from ..plugin.registry import GROUP  # deferred: as above
+        packages = ["fusionstereo", *sorted({ep.value.split(".")[0].split(":")[0]
+                                             for ep in entry_points(group=GROUP)} - {"fusionstereo"})]
     h = hashlib.sha1()
     for name in packages:
         spec = importlib.util.find_spec(name)
