@@ -46,7 +46,7 @@ def source_digest(packages=None) -> str:
     if packages is None:
         from importlib.metadata import entry_points  # deferred: only scripts that keep figures
         from ..plugin.registry import GROUP  # deferred: as above
-        packages = ["fusionstereo", *sorted({ep.value.split(".")[0].split(":")[0]
+        packages = ["fusionstereo", *sorted({ep.module.split(".")[0]
                                              for ep in entry_points(group=GROUP)} - {"fusionstereo"})]
     h = hashlib.sha1()
     for name in packages:
@@ -223,11 +223,16 @@ _default: StageCache | None = None
 def default_cache() -> StageCache:
     global _default
     if _default is None:
-        _default = StageCache(folder=os.environ.get("FUSIONSTEREO_CACHE_DIR") or None)
+        _default = StageCache(folder=_folder())
     return _default
+
+
+def _folder() -> str | None:
+    """The folder the stage cache keeps on disk: ``FUSIONSTEREO_CACHE_DIR``, or none."""
+    return os.environ.get("FUSIONSTEREO_CACHE_DIR") or None
 
 
 def one_shot_cache() -> StageCache:
     """The cache of a process that matches one pair: the folder of ``default_cache``'s,
     nothing kept in memory, so that the match owns its score volumes (and may reuse them)."""
-    return StageCache(folder=os.environ.get("FUSIONSTEREO_CACHE_DIR") or None, memory=False)
+    return StageCache(folder=_folder(), memory=False)
