@@ -42,14 +42,19 @@ COSTS, CONDITIONS, BOUND = predictors.COSTS, predictors.CONDITIONS, predictors.B
 MAPS = ["default", *COSTS]
 
 
+def runs(pair, reg):
+    """(name, result) of the default's match and each single's, in MAPS' order."""
+    for name in MAPS:
+        config = (get_registry().get("matcher", "fusion").default_pipeline() if name == "default"
+                  else predictors.single(name))
+        yield name, Pipeline(config, reg).run(pair)
+
+
 def collect(pair, reg) -> dict:
     """The default's and each single's map, their SGM right-view winners, the truth and the
     pair's view confidences."""
     out = {"gt": pair.gt.astype(np.float32)}
-    for name in MAPS:
-        config = (get_registry().get("matcher", "fusion").default_pipeline() if name == "default"
-                  else predictors.single(name))
-        result = Pipeline(config, reg).run(pair)
+    for name, result in runs(pair, reg):
         out[name] = result.values.astype(np.float32)
         out[f"{name}-right"] = np.asarray(result.extras["right"], np.float32)
     out["views"] = np.array([confidence.view_confidence(k, pair.left, pair.right)
@@ -220,18 +225,18 @@ def select(cell, *weights: np.ndarray) -> list[np.ndarray]:
     return [np.take_along_axis(stack, np.argmax(X @ w, axis=0)[None], 0)[0] for w in weights]
 
 
-def table(rows: list[dict], names: list[str]) -> None:
+def table(rows: list[dict], names: list[str], conditions=CONDITIONS) -> None:
     for group in ("real", "synthetic"):
         sub = [r for r in rows if r["group"] == group]
         if not sub:
             continue
         print(f"\n{group} cells ({len(sub)}): mean bad1 (cells over best single + {BOUND}, "
               "worst regret)\n")
-        print("| rule | " + " | ".join([*CONDITIONS, "all"]) + " |")
-        print("|---" * (len(CONDITIONS) + 2) + "|")
+        print("| rule | " + " | ".join([*conditions, "all"]) + " |")
+        print("|---" * (len(conditions) + 2) + "|")
         for n in names:
             line = []
-            for cond in [*CONDITIONS, "all"]:
+            for cond in [*conditions, "all"]:
                 s = [r for r in sub if cond == "all" or r["condition"] == cond]
                 lost = np.array([r["bad1"][n] - r["best"] for r in s])
                 line.append(f"{np.mean([r['bad1'][n] for r in s]):.2f} ({int((lost > BOUND).sum())}, "
@@ -239,7 +244,7 @@ def table(rows: list[dict], names: list[str]) -> None:
             print(f"| {n} | " + " | ".join(line) + " |")
         print("| best single | " + " | ".join(
             f"{np.mean([r['best'] for r in sub if c == 'all' or r['condition'] == c]):.2f}"
-            for c in [*CONDITIONS, "all"]) + " |")
+            for c in [*conditions, "all"]) + " |")
 
 
 def current(f: Path, code: str) -> bool:
