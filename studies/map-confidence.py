@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from fusionstereo import get_registry
-from fusionstereo.matching.cache import source_digest
+from fusionstereo.matching.cache import StageCache, source_digest
 from fusionstereo.matching.conditions import apply_named, condition_names
 from fusionstereo.matching.io import atomic_path
 from fusionstereo.matching.pipeline import Pipeline
@@ -331,6 +331,8 @@ def score(cells: list[dict], kind: str, seeds: int, methods, progress=print) -> 
             for m in MARGINS:
                 got[name, f, i, m] = evaluate(choose(stack, p, m), cell["gt"])["bad1"]
         del X
+        if (i + 1) % 25 == 0 or i + 1 == len(cells):
+            progress(f"chose {i + 1} of {len(cells)} cells")
     names = []
     for make in methods:
         for f, (fit, scored) in enumerate(folds):
@@ -360,6 +362,30 @@ def base_scores(cell) -> tuple[dict, float]:
     return out, min(out[c] for c in COSTS)
 
 
+def ranking(cells: list[dict], kind: str, seeds: int, methods) -> None:
+    """How each method's P ranks the sampled pixels of the cells its first fold's model did
+    not see: per map the area under the ROC curve of P against being right, where the maps
+    differ in being right; and there, how often the map of the highest P is right, beside
+    the fused map and the best map of each pixel (always)."""
+    from sklearn.metrics import roc_auc_score
+    fit, scored = folds_of(cells, kind, seeds)[0]
+    X = np.concatenate([cells[i]["sample"][0] for i in fit], 1)
+    ok = np.concatenate([cells[i]["sample"][1] for i in fit], 1)
+    Xs = np.concatenate([cells[i]["sample"][0] for i in scored], 1)
+    oks = np.concatenate([cells[i]["sample"][1] for i in scored], 1)
+    differ = (oks.sum(axis=0) > 0) & (oks.sum(axis=0) < len(MAPS))
+    print(f"\n{differ.sum()} sampled pixels of {len(scored)} cells where the maps differ in being "
+          f"right: the fused map is right at {100 * oks[0, differ].mean():.1f} %\n")
+    print("| model | " + " | ".join(f"AUC {n}" for n in MAPS) + " | map of the highest P right |")
+    print("|---" * (len(MAPS) + 2) + "|")
+    for make in methods:
+        p = make(X, ok)(Xs)[:, differ]
+        aucs = [roc_auc_score(oks[k, differ], p[k]) for k in range(len(MAPS))]
+        right = np.take_along_axis(oks[:, differ], np.argmax(p, axis=0)[None], 0)[0]
+        print(f"| {make.name} | " + " | ".join(f"{a:.3f}" for a in aucs) +
+              f" | {100 * right.mean():.1f} % |")
+
+
 def timing(reg, repeats: int, methods) -> None:
     """What the choice costs on Motorcycle under noise-8, each step over OpenCV SGBM's match
     in the same repeat (median over ``repeats``): the default's match, the three singles',
@@ -369,8 +395,9 @@ def timing(reg, repeats: int, methods) -> None:
     base = reg.create("dataset", "motorcycle", {})
     pair = apply_named(base.load(base.pairs()[0]), "noise-8", reg)
     sgbm = reg.create("matcher", "opencv-sgbm")
+    # no stage cache: each repeat matches anew, as a pair's first match does
     pipes = {n: Pipeline(get_registry().get("matcher", "fusion").default_pipeline() if n == "default"
-                         else predictors.single(n), reg) for n in MAPS}
+                         else predictors.single(n), reg, cache=StageCache(enabled=False)) for n in MAPS}
     cell = collect(pair, reg)
     X, ok = sample(cell, "timing")
     models = {make.name: make(X, ok) for make in methods}
@@ -406,6 +433,8 @@ def main() -> int:
     ap.add_argument("--collect-only", action="store_true", help="keep the maps, score nothing")
     ap.add_argument("--timing", type=int, default=0, metavar="REPEATS",
                     help="only time the matches and the choice on Motorcycle under noise-8")
+    ap.add_argument("--ranking", action="store_true",
+                    help="only how the first fold's models rank the other fold's sampled pixels")
     ap.add_argument("--no-peer", action="store_true", help="without the scikit-learn peer")
     ap.add_argument("--score-only", action="store_true", help="score the maps already kept, by whatever code")
     args = ap.parse_args()
@@ -425,6 +454,9 @@ def main() -> int:
         cell = load(c["file"])
         c["bad1"], c["best"] = base_scores(cell)
         c["sample"] = sample(cell, c["file"].stem)
+    if args.ranking:
+        ranking(cells, args.cells, args.seeds, methods)
+        return 0
     names = [*MAPS, *score(cells, args.cells, args.seeds, methods,
                            lambda s: print(s, file=sys.stderr, flush=True)),
              "oracle per cell (bound)", "oracle per pixel (bound)"]
