@@ -3,7 +3,7 @@ pipeline's map beats the default's, on the tuning cells only (docs/fuzzy-fusion.
 confidence of each map").
 
     python studies/map-confidence.py [--maps /tmp/map-confidence] [--seeds 40]
-        [--cells degraded|paper-six] [--collect-only]
+        [--cells degraded|paper-six] [--collect-only | --ranking | --timing REPEATS] [--no-peer]
 
 Per cell (the degraded tuning cells of studies/consensus-rules.py, or Motorcycle and the four
 shared scenes under paper-six) it keeps in ``--maps`` (one npz a cell, keyed by the code's
@@ -15,10 +15,10 @@ the 5 x 5 median, the left view's local gradient, the distance to the nearest le
 failure, the agreement with each other map and the view confidences.
 
 It fits P(map within one of the truth | its features) in two folds (the real cells with
-seeds 1 to N/2 | seeds N/2+1 to N; paper-six: by scene), by (a) a first-order Sugeno system
-tuned by ANFIS (``fusionstereo.fuzzy.learn``, genfis grid start) over a few of the features
-with the map as an input, and (b) scikit-learn's HistGradientBoostingClassifier for
-reference (``pip install -e '.[studies]'``), and chooses per pixel the map of the highest P:
+seeds 1 to N/2 | seeds N/2+1 to N; paper-six: one scene out at a time), by (a) one
+first-order Sugeno system a map tuned by ANFIS (``fusionstereo.fuzzy.learn``, genfis grid
+start) over ANFIS_INPUTS, and (b) scikit-learn's HistGradientBoostingClassifier over every
+feature, for reference (``pip install -e '.[studies]'``), and chooses per pixel the map of the highest P:
 the fused one unless beaten by a margin m, m chosen on the fitting fold. Scored as
 consensus-rules scores (mean bad1, cells over the best single + 0.5, worst regret), beside
 the default and the two oracles.
