@@ -16,7 +16,8 @@ from hypothesis import settings
 
 from fusionstereo.plugin.registry import get_registry
 
-from fixtures import study_file  # noqa: F401  (a fixture: study files from one base)
+from fixtures import synthetic_pair
+from fixtures import rulebase_file, study_file  # noqa: F401  (fixtures: files from one base)
 
 # CI runs the same examples every time; locally hypothesis explores
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
@@ -50,9 +51,7 @@ def registry():
 @pytest.fixture(scope="session")
 def shift_pair(registry):
     """Integer fronto-parallel synthetic pair: exact shifts inside each object."""
-    ds = registry.create("dataset", "synthetic", {"width": 96, "height": 72, "max_disparity": 10,
-                                                  "integer": True, "seeds": [3]})
-    return ds.load("seed-3")
+    return synthetic_pair(96, 72, 10, seed=3, integer=True)
 
 
 @pytest.fixture(scope="session")

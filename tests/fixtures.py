@@ -1,5 +1,5 @@
-"""One factory for study files and one for the paper's pipeline, so that a test states only
-how its study differs from a small base one.
+"""Factories for study files, the paper's pipeline, rule-base files and synthetic pairs, so
+that a test states only how its set-up differs from a small base one.
 
 Layers of overrides (dicts, then keywords) are deep-merged into the base in turn: a table
 merges key by key, ``DROP`` removes a key, a table whose ``plugin`` differs from the base's
@@ -8,6 +8,7 @@ replaces it (another plugin takes other parameters), and anything else replaces.
 it replaces the list.
 """
 import copy
+import importlib
 import os
 import signal
 import sqlite3
@@ -18,7 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from fusionstereo.matching.tomlwrite import dumps
+from fusionstereo.matching.tomlwrite import dumps, toml_value
+from fusionstereo.plugin.registry import get_registry
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class _Drop:
@@ -116,6 +120,74 @@ def study_file(tmp_path):
 def paper_pipeline(*layers, **overrides) -> dict:
     """The paper's pipeline table with the layers and ``overrides`` merged as a study's are."""
     return layered(PAPER_PIPELINE, layers, overrides)
+
+
+def term(name, mf, *params) -> dict:
+    """A term's table in a rule-base file."""
+    return {"name": name, "mf": mf, "params": [float(p) for p in params]}
+
+
+# two terms over [0, 1]: Low falls from 1 at 0 to 0 at 1, High rises from 0 to 1
+RAMP = [term("Low", "trimf", -1, 0, 1), term("High", "trimf", 0, 1, 2)]
+
+# a Sugeno system (the format's defaults: product and, weighted average) that rates "score"
+# Low (0) or High (1); a test names its own inputs and rules
+BASE_RULEBASE = {
+    "system": {"name": "rules", "type": "sugeno"},
+    "inputs": {},
+    "outputs": {"score": [term("Low", "constant", 0), term("High", "constant", 1)]},
+}
+
+
+def _variables(table) -> list:
+    """{name: terms} as a rule-base file's variables on [0, 1]: terms are term tables, or
+    names of evenly spaced triangles."""
+    return [{"name": name, "range": [0.0, 1.0],
+             **({"evenly": list(terms)} if all(isinstance(t, str) for t in terms)
+                else {"terms": list(terms)})}
+            for name, terms in table.items()]
+
+
+def rulebase_toml(rules, *layers, **overrides) -> str:
+    """The base rule base with the layers and ``overrides`` merged in as a study's are (its
+    ``inputs`` and ``outputs`` map a variable's name to its terms) and ``rules`` (rule text),
+    as a rule-base file's text."""
+    doc = layered(BASE_RULEBASE, layers, overrides)
+    variables = {key: _variables(doc.pop(key)) for key in ("inputs", "outputs")}
+    # the top-level rules come before the tables
+    return f"rules = {toml_value(list(rules))}\n\n" + dumps({**doc, **variables})
+
+
+def write_rulebase(folder, rules, *layers, filename="rules.toml", **overrides) -> Path:
+    path = Path(folder) / filename
+    path.write_text(rulebase_toml(rules, *layers, **overrides))
+    return path
+
+
+@pytest.fixture
+def rulebase_file(tmp_path):
+    """``rulebase_file(rules, *layers, filename="rules.toml", **overrides) -> Path``: the
+    rule base written in tmp_path."""
+    def make(rules, *layers, filename="rules.toml", **overrides):
+        return write_rulebase(tmp_path, rules, *layers, filename=filename, **overrides)
+    return make
+
+
+def synthetic_pair(width, height, max_disparity, seed, **params):
+    """The synthetic dataset's pair seed-SEED of that size and disparity range; ``params``
+    are its others (integer, slanted, texture, ...)."""
+    return get_registry().create("dataset", "synthetic", {
+        "width": width, "height": height, "max_disparity": max_disparity, "seeds": [seed],
+        **params}).load(f"seed-{seed}")
+
+
+def benchmark_module(name):
+    """benchmarks/NAME.py, imported (benchmarks/ is no package)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
 
 
 def stored_runs(out) -> int:

@@ -9,6 +9,8 @@ from hypothesis import strategies as st
 from fusionstereo.matching.types import FuseContext, Support
 from fusionstereo_plugins.fuser import agreement, confidence
 
+from fixtures import RAMP
+
 SUPPORT = Support(mode="pixels", radius=1)
 
 
@@ -128,7 +130,7 @@ def _views(seed, shift=5, noise=0.0):
     return left, right
 
 
-def test_the_fuser_reads_it_per_pixel_and_only_where_a_rule_can_fire(registry, tmp_path):
+def test_the_fuser_reads_it_per_pixel_and_only_where_a_rule_can_fire(registry, rulebase_file):
     """A rule base whose rules on each cost fire where its agree:COST is High: the fused
     score is, at each pixel, the mean of the costs weighted by it (the exact rule base's);
     fusion-learned reads none, so the default never measures it (tests/test_learn_fusion.py:
@@ -137,32 +139,9 @@ def test_the_fuser_reads_it_per_pixel_and_only_where_a_rule_can_fire(registry, t
     left, right = _views(3, noise=0.05)
     scores = {c: registry.create("cost", c, {}).score(left, right, (0, 10), SUPPORT)
               for c in ("census", "zncc")}
-    rb = tmp_path / "agree.toml"
-    rb.write_text("""
-rules = [
-    "if census is Low and agree:census is High then score is Low",
-    "if census is High and agree:census is High then score is High",
-    "if zncc is Low and agree:zncc is High then score is Low",
-    "if zncc is High and agree:zncc is High then score is High",
-]
-[system]
-name = "agree"
-type = "sugeno"
-and = "prod"
-defuzzifier = "wtaver"
-""" + "".join(f"""
-[[inputs]]
-name = "{n}"
-range = [0.0, 1.0]
-terms = [{{ name = "Low", mf = "trimf", params = [-1.0, 0.0, 1.0] }},
-         {{ name = "High", mf = "trimf", params = [0.0, 1.0, 2.0] }}]
-""" for n in ("census", "zncc", "agree:census", "agree:zncc")) + """
-[[outputs]]
-name = "score"
-range = [0.0, 1.0]
-terms = [{ name = "Low", mf = "constant", params = [0.0] },
-         { name = "High", mf = "constant", params = [1.0] }]
-""")
+    rb = rulebase_file([f"if {c} is {t} and agree:{c} is High then score is {t}"
+                        for c in ("census", "zncc") for t in ("Low", "High")],
+                       inputs={n: RAMP for n in ("census", "zncc", "agree:census", "agree:zncc")})
     out = registry.create("fuser", "fuzzy", {"rulebase": str(rb)}).fuse(
         scores, FuseContext(left, right, SUPPORT))["score"]
     rel = agreement.relative({c: (s.values, s.disparities) for c, s in scores.items()})

@@ -11,6 +11,8 @@ from fusionstereo import Scores
 from fusionstereo.matching.types import FuseContext, Support
 from fusionstereo_plugins.fuser import confidence, distinct
 
+from fixtures import RAMP, term
+
 SUPPORT = Support(mode="pixels", radius=1)
 SHIFT = 5
 
@@ -108,7 +110,7 @@ def test_a_matchable_pair_reads_distinct_and_noise_lowers_it(registry):
     assert d[0] > 0.9 and d[0] > d[1] > d[2] > d[3], d
 
 
-def test_the_fuser_reads_each_cost_over_the_most_distinct(registry, tmp_path):
+def test_the_fuser_reads_each_cost_over_the_most_distinct(registry, rulebase_file):
     """distinct:COST in a rule base: 1 for the most distinct of the pipeline's costs, the
     others' share over it, one value for the whole volume; a rule base that leans on it
     (a cost's rules fire only where it is High) follows the more distinct cost."""
@@ -120,43 +122,11 @@ def test_the_fuser_reads_each_cost_over_the_most_distinct(registry, tmp_path):
     shares = {c: distinct.distinctness(s.values, s.disparities) for c, s in scores.items()}
     rel = distinct.relative(shares)
     assert max(rel.values()) == 1.0 and rel["junk"] < 0.7
-    rb = tmp_path / "lean.toml"
-    rb.write_text("""
-rules = [
-    "if census is Low and distinct:census is High then score is Low",
-    "if census is High and distinct:census is High then score is High",
-    "if junk is Low and distinct:junk is High then score is Low",
-    "if junk is High and distinct:junk is High then score is High",
-]
-[system]
-name = "lean"
-type = "sugeno"
-and = "prod"
-defuzzifier = "wtaver"
-[[inputs]]
-name = "census"
-range = [0.0, 1.0]
-terms = [{ name = "Low", mf = "trimf", params = [-1.0, 0.0, 1.0] },
-         { name = "High", mf = "trimf", params = [0.0, 1.0, 2.0] }]
-[[inputs]]
-name = "junk"
-range = [0.0, 1.0]
-terms = [{ name = "Low", mf = "trimf", params = [-1.0, 0.0, 1.0] },
-         { name = "High", mf = "trimf", params = [0.0, 1.0, 2.0] }]
-[[inputs]]
-name = "distinct:census"
-range = [0.0, 1.0]
-terms = [{ name = "High", mf = "linsmf", params = [0.9, 1.0] }]
-[[inputs]]
-name = "distinct:junk"
-range = [0.0, 1.0]
-terms = [{ name = "High", mf = "linsmf", params = [0.9, 1.0] }]
-[[outputs]]
-name = "score"
-range = [0.0, 1.0]
-terms = [{ name = "Low", mf = "constant", params = [0.0] },
-         { name = "High", mf = "constant", params = [1.0] }]
-""")
+    lean = [term("High", "linsmf", 0.9, 1.0)]
+    rb = rulebase_file([f"if {c} is {t} and distinct:{c} is High then score is {t}"
+                        for c in ("census", "junk") for t in ("Low", "High")],
+                       inputs={"census": RAMP, "junk": RAMP, "distinct:census": lean,
+                               "distinct:junk": lean})
     fuser = registry.create("fuser", "fuzzy", {"rulebase": str(rb)})
     ctx = FuseContext(left, right, SUPPORT)
     two = {c: scores[c] for c in ("census", "junk")}

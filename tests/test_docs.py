@@ -8,6 +8,8 @@ import pytest
 from fusionstereo.plugin import hookspecs
 from fusionstereo.plugin.registry import KINDS
 
+from fixtures import synthetic_pair
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -94,8 +96,7 @@ def test_the_zero_mean_sad_example_registers_passes_the_kit_and_matches():
     assert "invariance: bias" in [r.check for r in report.results]
     # bias-invariant where plain SAD is not: one view brightened by 0.2
     from fusionstereo import Segmentation, Support
-    pair = registry.create("dataset", "synthetic", {"width": 48, "height": 32, "max_disparity": 5,
-                                                    "seeds": [3]}).load("seed-3")
+    pair = synthetic_pair(48, 32, 5, seed=3)
     sup = Support("segments", segmentation=Segmentation.from_labels(
         (np.arange(32)[:, None] // 8) * 6 + np.arange(48)[None, :] // 8))
     assert pair.right.max() <= 0.85

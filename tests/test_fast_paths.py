@@ -10,14 +10,15 @@ from fusionstereo.matching.cache import StageCache
 from fusionstereo.matching.pipeline import Pipeline
 from fusionstereo.matching.threads import n_threads, set_threads
 
+from fixtures import synthetic_pair
+
 COSTS = ["census", "rank", "ncc", "zncc", "sad", "ssd", "bt", "gradient-sad", "nmi"]
 
 
 @pytest.fixture(scope="module")
-def pair(registry):
+def pair():
     # slanted, occluding, colour: every kind of window near every border
-    return registry.create("dataset", "synthetic", {"width": 80, "height": 60, "max_disparity": 9,
-                                                    "seeds": [7]}).load("seed-7")
+    return synthetic_pair(80, 60, 9, seed=7)
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +64,7 @@ def test_nmi_kernel_equals_the_reference_at_any_bin_count(registry, pair, suppor
             assert diff <= 1e-5, f"{bins} bins, {label}, {disparities}: differs by {diff:.2e}"
 
 def test_a_pair_matched_in_strips_equals_it_matched_whole(registry):
-    pair = registry.create("dataset", "synthetic", {"width": 150, "height": 110, "max_disparity": 14,
-                                                    "seeds": [5]}).load("seed-5")
+    pair = synthetic_pair(150, 110, 14, seed=5)
     cfg = registry.get("matcher", "fusion").default_pipeline()
     whole = Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
     assert "strip_rows" not in whole.extras
@@ -75,8 +75,7 @@ def test_a_pair_matched_in_strips_equals_it_matched_whole(registry):
 
 
 def test_strips_are_chosen_when_the_volumes_would_not_fit(registry):
-    pair = registry.create("dataset", "synthetic", {"width": 100, "height": 80, "max_disparity": 10,
-                                                    "seeds": [1]}).load("seed-1")
+    pair = synthetic_pair(100, 80, 10, seed=1)
     cfg = registry.get("matcher", "fusion").default_pipeline()
     # 3 float volumes of 100 x 80 x 11: 1 MB; a 200 kB budget forces strips
     small = Pipeline(cfg, cache=StageCache(enabled=False), volume_bytes=200_000).run(pair)
@@ -87,8 +86,7 @@ def test_strips_are_chosen_when_the_volumes_would_not_fit(registry):
 
 
 def test_two_threads_give_what_one_gives(registry):
-    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
-                                                    "seeds": [9]}).load("seed-9")
+    pair = synthetic_pair(120, 90, 12, seed=9)
     before = n_threads()
     out = {}
     try:
@@ -104,8 +102,7 @@ def test_two_threads_give_what_one_gives(registry):
 
 
 def test_the_right_view_comes_from_the_volume_unless_a_cost_says_no(registry, monkeypatch):
-    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
-                                                    "seeds": [4]}).load("seed-4")
+    pair = synthetic_pair(120, 90, 12, seed=4)
     cfg = registry.get("matcher", "fusion").default_pipeline()
     runs = []
     original = Pipeline.run

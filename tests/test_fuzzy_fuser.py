@@ -13,13 +13,12 @@ from fusionstereo.matching.cache import StageCache
 from fusionstereo.fuzzy import volume
 from fusionstereo.matching.pipeline import Pipeline
 
-from fixtures import DROP, write_study
+from fixtures import DROP, synthetic_pair, write_study
 
 
 @pytest.fixture(scope="module")
-def pair(registry):
-    return registry.create("dataset", "synthetic", {"width": 90, "height": 64, "max_disparity": 8,
-                                                    "seeds": [4]}).load("seed-4")
+def pair():
+    return synthetic_pair(90, 64, 8, seed=4)
 
 
 def _scores(registry, pair, support):
@@ -129,8 +128,7 @@ def test_left_right_agreement_of_one_cost():
 def test_the_fuzzy_fuser_in_the_default_pipeline_matches_in_strips_as_whole(registry, rulebase,
                                                                             inputs):
     # a strip's scores are views of rows, rated plane by plane: the same numbers
-    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
-                                                    "seeds": [5]}).load("seed-5")
+    pair = synthetic_pair(120, 90, 12, seed=5)
     cfg = registry.get("matcher", "fusion").default_pipeline()
     cfg["fuser"] = {"plugin": "fuzzy", "rulebase": rulebase, "inputs": inputs}
     whole = Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
@@ -159,8 +157,7 @@ def test_the_papers_rule_base_as_a_fuser_before_sgm(registry):
     """paper-fuzzy-sgm: radiometric-36 over dc1 = ncc and dc2 = alpha nmi + (1 - alpha) gsad,
     mixed as the mix fuser mixes them, then SGM; alpha is the fuser's weight."""
     from fusionstereo_plugins.fuser import Mix
-    pair = registry.create("dataset", "synthetic", {"width": 96, "height": 72, "max_disparity": 10,
-                                                    "seeds": [6]}).load("seed-6")
+    pair = synthetic_pair(96, 72, 10, seed=6)
     cfg = registry.get("matcher", "fusion").preset("paper-fuzzy-sgm")
     support = Support("pixels", radius=2)
     scores = {label: registry.create("cost", table.get("plugin", label),
@@ -177,29 +174,6 @@ def test_the_papers_rule_base_as_a_fuser_before_sgm(registry):
     bad1 = np.mean(np.abs(out.values - pair.gt)[np.isfinite(pair.gt)] > 1)
     assert bad1 < 0.2, bad1
 
-
-TWO_INPUTS = """
-rules = [
-    "if census is Low and zncc is Low then score is Low",
-    "if census is Low and zncc is High then score is Middle",
-    "if census is High and zncc is Low then score is Middle",
-    "if census is High and zncc is High then score is High",
-]
-[system]
-name = "two"
-[[inputs]]
-name = "census"
-range = [0.0, 1.0]
-evenly = ["Low", "High"]
-[[inputs]]
-name = "zncc"
-range = [0.0, 1.0]
-evenly = ["Low", "High"]
-[[outputs]]
-name = "score"
-range = [0.0, 1.0]
-evenly = ["Low", "Middle", "High"]
-"""
 
 def rulebase_study(rules, variable):
     """A Taguchi L4 over a term's corner (of ``variable``), a rule's weight and the defuzzifier."""
@@ -220,21 +194,27 @@ def rulebase_study(rules, variable):
         })
 
 
-def test_rule_base_numbers_are_study_factors(tmp_path):
+def test_rule_base_numbers_are_study_factors(tmp_path, rulebase_file):
     """A Taguchi L4 over a term's corner, a rule's weight and the defuzzifier, through run;
     a misspelt variable fails before any run, naming it and the known ones."""
     import pandas as pd
 
     from fusionstereo.study import run_study
     from fusionstereo.study.schema import StudyError
-    (tmp_path / "two.toml").write_text(TWO_INPUTS)
-    path = write_study(tmp_path, rulebase_study(tmp_path / "two.toml", "census"), filename="s.toml")
+    two = rulebase_file(["if census is Low and zncc is Low then score is Low",
+                         "if census is Low and zncc is High then score is Middle",
+                         "if census is High and zncc is Low then score is Middle",
+                         "if census is High and zncc is High then score is High"],
+                        system={"type": "mamdani"},
+                        inputs={"census": ["Low", "High"], "zncc": ["Low", "High"]},
+                        outputs={"score": ["Low", "Middle", "High"]})
+    path = write_study(tmp_path, rulebase_study(two, "census"), filename="s.toml")
     s = run_study(path, tmp_path / "out", quiet=True)
     assert s.failed == 0 and not s.analysis_errors, (s.failures, s.analysis_errors)
     runs = pd.read_csv(tmp_path / "out" / "tables" / "runs.csv")
     runs = runs[runs["phase"] == "design"]                      # beside the optimum's confirmation
     assert len(runs) == 4 and runs["bad1"].nunique() > 1       # the factors change the result
-    write_study(tmp_path, rulebase_study(tmp_path / "two.toml", "censsu"), filename="s.toml")
+    write_study(tmp_path, rulebase_study(two, "censsu"), filename="s.toml")
     with pytest.raises(StudyError, match="mf.censsu: no variable 'censsu' .did you mean 'census'"):
         run_study(path, tmp_path / "out2", quiet=True)
     assert not (tmp_path / "out2").exists()
@@ -469,8 +449,7 @@ def test_the_default_in_strips_reads_the_whole_pair_s_noise_and_blur(registry, m
     import cv2
     from fusionstereo_plugins.fuser import distinct
     monkeypatch.setattr(distinct, "needed", lambda *args: False)
-    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
-                                                    "seeds": [5]}).load("seed-5")
+    pair = synthetic_pair(120, 90, 12, seed=5)
     pair = dataclasses.replace(pair, right=cv2.GaussianBlur(pair.right, (0, 0), 0.7))
     cfg = registry.get("matcher", "fusion").default_pipeline()
     whole = Pipeline(cfg, cache=StageCache(enabled=False)).run(pair)
@@ -488,8 +467,7 @@ def test_strips_measure_each_cost_s_distinctness_once_on_the_first_strip(registr
     real = distinct.distinctness
     monkeypatch.setattr(distinct, "distinctness",
                         lambda v, ds=None: measured.append(v.shape) or real(v, ds))
-    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
-                                                    "seeds": [5]}).load("seed-5")
+    pair = synthetic_pair(120, 90, 12, seed=5)
     pair = dataclasses.replace(pair, right=cv2.GaussianBlur(pair.right, (0, 0), 0.7))
     cfg = registry.get("matcher", "fusion").default_pipeline()
     assert Pipeline(cfg, cache=StageCache(enabled=False), rows=17).run(pair).extras["strip_rows"] == 17
@@ -507,8 +485,7 @@ def test_strips_measure_the_pair_s_view_confidences_once(registry, monkeypatch):
                         lambda kind, *views, **kw: measured.append(kind) or real(kind, *views, **kw))
     monkeypatch.setattr(confidence, "detail_ratios",
                         lambda view: ratios.append(view.shape) or real_ratios(view))
-    pair = registry.create("dataset", "synthetic", {"width": 120, "height": 90, "max_disparity": 12,
-                                                    "seeds": [5]}).load("seed-5")
+    pair = synthetic_pair(120, 90, 12, seed=5)
     cfg = registry.get("matcher", "fusion").default_pipeline()
     assert Pipeline(cfg, cache=StageCache(enabled=False), rows=17).run(pair).extras["strip_rows"] == 17
     # once each, not once a strip; blur and streak from one reading of each whole view

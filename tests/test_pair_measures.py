@@ -10,6 +10,8 @@ from fusionstereo import FuseContext, Scores, Support, fuzzy, grey
 from fusionstereo.fuzzy import rated
 from fusionstereo_plugins.fuser import confidence, distinct, following
 
+from fixtures import synthetic_pair
+
 
 def _noise_formula(g):
     """Immerkaer's estimate as defined: the 3 x 3 Laplacian difference's mean absolute
@@ -116,8 +118,7 @@ def test_the_measures_luma_is_grey_within_a_float32_step(seed, height, width):
 def _noisy_pair(registry, steps, costs):
     """A small synthetic pair whose right view takes noise of ``steps`` 8-bit steps, the
     support and the costs' scores."""
-    pair = registry.create("dataset", "synthetic", {"width": 80, "height": 48, "max_disparity": 8,
-                                                    "seeds": [2]}).load("seed-2")
+    pair = synthetic_pair(80, 48, 8, seed=2)
     rng = np.random.default_rng(0)
     right = np.clip(pair.right + rng.normal(0, steps / 255, pair.right.shape), 0, 1).astype(np.float32)
     support = Support("pixels", radius=1, bounded=True)

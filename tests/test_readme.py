@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from fixtures import benchmark_module
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), ROOT / "benchmarks" / "README.md"]
@@ -156,14 +158,9 @@ def test_readme_is_short_and_tells_no_history():
 def test_results_name_the_commit_measured_and_none_outside_a_checkout(tmp_path, monkeypatch):
     import shutil
     import subprocess
-    import sys
     if shutil.which("git") is None or not (ROOT / ".git").exists():
         pytest.skip("not a git checkout")
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        import record
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+    record = benchmark_module("record")
     head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                           text=True, check=True).stdout.strip()
     got = record.commit()

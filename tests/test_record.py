@@ -2,21 +2,15 @@
 null and shown as "none" in the docs' tables."""
 import json
 import math
-import sys
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from fixtures import benchmark_module
 
 
 @pytest.fixture
 def record(tmp_path, monkeypatch):
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        import record
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+    record = benchmark_module("record")
     monkeypatch.setattr(record, "RESULTS", tmp_path)
     return record
 

@@ -1,13 +1,9 @@
 """benchmarks/robustness.py reads every figure of a run from one table of the cells, built once."""
-import sys
-from pathlib import Path
-
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from fixtures import benchmark_module
 
-import robustness  # noqa: E402  (benchmarks/ is no package)
+robustness = benchmark_module("robustness")
 
 
 class _Scenes:

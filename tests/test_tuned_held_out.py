@@ -1,20 +1,13 @@
 """benchmarks/tuned_held_out.py writes the tuned pipeline as a --config file that reads back
 as the study's pipeline, stages it has none of included."""
-import sys
-from pathlib import Path
-
 from fusionstereo.matching.api import matcher_from_file
 from fusionstereo.study.schema import read_study
 
-ROOT = Path(__file__).resolve().parents[1]
+from fixtures import ROOT, benchmark_module
 
 
 def test_tuned_pipeline_file_reads_back_as_the_studys(registry, tmp_path):
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        import tuned_held_out
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
+    tuned_held_out = benchmark_module("tuned_held_out")
     # replace = true: no refiners (the default has five)
     params = read_study(ROOT / "studies" / "paper-radiometric.toml", registry).method["params"]
     assert params["refiners"] is None
