@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from ..matching.support import Aggregator
@@ -62,9 +62,12 @@ class CheckReport:
 
 
 def _run(name, fn, examples, report, strategy):
-    """Run ``fn(example)`` over ``examples`` generated examples; record the first failure."""
+    """Run ``fn(example)`` over ``examples`` generated examples; record the first failure.
+    No explain phase: the report keeps the failure's first line, and explaining a shrunk
+    example prints its image arrays over and over (nine tenths of a failing check's time)."""
     @settings(max_examples=examples, deadline=None, derandomize=True, database=None,
-              suppress_health_check=list(HealthCheck), print_blob=False)
+              suppress_health_check=list(HealthCheck), print_blob=False,
+              phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink])
     @given(strategy)
     def prop(example):
         fn(example)
