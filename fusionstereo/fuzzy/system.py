@@ -292,10 +292,10 @@ class FuzzySystem:
         if (points is None and piecewise and self.agg_method in ("max", "sum")
                 and self.imp_method in ("min", "prod")):
             pxs, pys, pn = self._polylines(out, sets)
-            return kernels.defuzz_exact_batch(
+            return kernels.defuzz_exact_batch(     # floats: integers compile a kernel of their own
                 pxs, pys, pn, levels, kernels.IMP_MIN if self.imp_method == "min" else kernels.IMP_PROD,
                 kernels.AGG_MAX if self.agg_method == "max" else kernels.AGG_SUM,
-                kernels.DEFUZZ_CODES[self.defuzz], out.range[0], out.range[1], no_fire)
+                kernels.DEFUZZ_CODES[self.defuzz], *map(float, out.range), float(no_fire))
         return self._mamdani_grid(out, sets, levels, points or GRID_POINTS, matlab=points is not None)
 
     def _mamdani_grid(self, out, sets, levels, n, matlab):
