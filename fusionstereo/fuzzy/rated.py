@@ -127,9 +127,14 @@ IN_ORDER = GRID_MATH - {"reassoc"}
 CHUNK = 1024
 
 
+# regions of the first score's plane a thread copies at a time when the output is written
+# over it: a block that stays in a core's L1 cache
+BLOCK = 2048
+
+
 @njit(cache=True, nogil=True, parallel=True, fastmath=IN_ORDER)
 def _rated_volume(planes, lo, hi, by_knot, G, num, den, bases, bad, const_den, average, consts,
-                  floor, out):
+                  floor, over, out):
     """out (D x N float32) = (a(r) + sum_i N_i(x_i)) / (b(r) + sum_i D_i(x_i)) (``average``;
     else the numerator alone), x_i = planes[i] (D x N float32) clipped to [lo_i, hi_i]; N_i
     and D_i of region r piecewise linear, as alpha + beta x + sum_j gamma_j |x - by_knot[j][i]|
@@ -143,26 +148,44 @@ def _rated_volume(planes, lo, hi, by_knot, G, num, den, bases, bad, const_den, a
     (carried as x * 0) or ``bad`` marks the region. One pass per voxel, the sums in
     registers: len(planes) and len(by_knot) are constants of the compiled code, so its loops
     over costs and knots unroll and the loop over regions is a vector loop without branches
-    or gathers."""
+    or gathers; its regions are indexed unsigned (a signed index is wrapped where negative,
+    a select the vectoriser does not follow). ``over`` (one row of G only): ``out`` is
+    ``planes[0]``'s memory, each block of which a thread copies to a scratch of its own and
+    reads there, as a loop whose output may alias an input fails its runtime alias check
+    and runs at scalar speed."""
     D, N = out.shape
     if G.shape[0] == 1:
         cn, cd, base = _laid_out(G, num, den, bases, bad, 0, 1, const_den, consts, floor, lo.dtype)
         for d in prange(D):
-            o = out[d]
-            for k in range(N):
-                o[k] = _voxel(planes, d, k, lo, hi, by_knot, cn, cd, base, 0, const_den,
-                              average, consts, floor)
+            scratch = np.empty(BLOCK if over else 0, np.float32)
+            for b in range((N + BLOCK - 1) // BLOCK):
+                s0 = b * BLOCK
+                n = min(BLOCK, N - s0)
+                u0 = np.uint64(s0)
+                o = out[d, s0:s0 + n]
+                if over:
+                    scratch[:n] = planes[0][d, s0:s0 + n]
+                    for k in range(n):
+                        o[k] = _voxel(scratch[k], planes, d, u0 + np.uint64(k), lo, hi, by_knot,
+                                      cn, cd, base, 0, const_den, average, consts, floor)
+                else:
+                    for k in range(n):
+                        u = u0 + np.uint64(k)
+                        o[k] = _voxel(planes[0][d, u], planes, d, u, lo, hi, by_knot, cn, cd,
+                                      base, 0, const_den, average, consts, floor)
         return
     for c in prange((N + CHUNK - 1) // CHUNK):
         # a chunk's coefficients, laid out once for every disparity
         s0 = c * CHUNK
         n = min(CHUNK, N - s0)
+        u0 = np.uint64(s0)
         cn, cd, base = _laid_out(G, num, den, bases, bad, s0, n, const_den, consts, floor, lo.dtype)
         for d in range(D):
             o = out[d, s0:s0 + n]
             for k in range(n):
-                o[k] = _voxel(planes, d, s0 + k, lo, hi, by_knot, cn, cd, base, k, const_den,
-                              average, consts, floor)
+                u = u0 + np.uint64(k)
+                o[k] = _voxel(planes[0][d, u], planes, d, u, lo, hi, by_knot, cn, cd, base, k,
+                              const_den, average, consts, floor)
 
 
 @njit(cache=True, nogil=True, inline="always", fastmath=IN_ORDER)
@@ -200,13 +223,15 @@ def _laid_out(G, num, den, bases, bad, s0, n, const_den, consts, floor, t):
 
 
 @njit(cache=True, nogil=True, inline="always", fastmath=IN_ORDER)
-def _voxel(planes, d, k, lo, hi, by_knot, cn, cd, base, col, const_den, average, consts, floor):
+def _voxel(first, planes, d, k, lo, hi, by_knot, cn, cd, base, col, const_den, average, consts,
+           floor):
     """_rated_volume's value at disparity d and region k, its coefficients in column ``col``
-    of cn, cd and base (0 for every region where there is one row of them)."""
+    of cn, cd and base (0 for every region where there is one row of them); ``first``: the
+    first plane's value there, read by the caller."""
     zero, no_fire = consts[0], consts[2]
     vn, vd = base[0, col], base[1, col]
     for i in range(len(planes)):
-        x = planes[i][d, k]
+        x = first if i == 0 else planes[i][d, k]
         q = min(max(x, lo[i]), hi[i])
         vn += cn[i, 0, col] + cn[i, 1, col] * q + x * zero
         if not const_den:
@@ -243,10 +268,14 @@ def confidence_rows(planes: list[np.ndarray], n: int) -> np.ndarray:
     return np.stack([np.asarray(p, np.float64).reshape(n) for p in planes], axis=1)
 
 
-def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
+def rate(system: FuzzySystem, planes: list[np.ndarray], over: bool = False) -> np.ndarray:
     """The first output over a volume: ``planes`` one per input, a score (D x region) or a
     per-region input (1 x region); float32 D x region, NaN where any input is NaN. The
-    system must be of this module's form (``unsupported`` gives None)."""
+    system must be of this module's form (``unsupported`` gives None). ``over``: written
+    over the first score's plane where it is a C-contiguous float32 one that may be written
+    and no other score shares, and the confidences are the pair's own (one value each: with
+    a value per region the kernel reads no copy of it and would run at scalar speed); else
+    into a new volume."""
     per_region = tuple(p.shape[0] == 1 for p in planes)
     reason = unsupported(system, per_region)
     if reason:
@@ -317,9 +346,13 @@ def rate(system: FuzzySystem, planes: list[np.ndarray]) -> np.ndarray:
     # exact one is 0 (no rule fires), a bound of which G's largest strengths give
     top = G.max(axis=0)
     floor = 1e-12 * max(float(top @ (np.abs(den_r).sum(axis=(1, 2)) + np.abs(base_b))), 1e-30)
-    out = empty_volume((D, n), np.float32)
+    first = planes[score_idx[0]]
+    over = bool(over and u == 1 and first.dtype == np.float32 and first.flags.c_contiguous
+                and first.flags.writeable
+                and not any(np.may_share_memory(first, p) for p in planes_c[1:]))
+    out = planes_c[0] if over else empty_volume((D, n), np.float32)
     by_knot = tuple(np.ascontiguousarray(knot_table[:, j], dtype) for j in range(M))
     _rated_volume(planes_c, lo, hi, by_knot, np.ascontiguousarray(G), num_r, den_r,
                   np.stack([base_a, base_b], axis=1), nan, const_den, system.defuzz == "wtaver",
-                  np.array([0.0, np.nan, no_fire], dtype), floor, out)
+                  np.array([0.0, np.nan, no_fire], dtype), floor, over, out)
     return out.reshape((D,) + tuple(region))

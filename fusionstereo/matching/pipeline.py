@@ -298,7 +298,9 @@ class Pipeline:
             return [] if of is None else of(pair.shape, D, support)
 
         wanted = [v for c in self.costs.values() for v in volumes(c)]
-        fused = volumes(self.fuser)
+        # a fuser that writes over the match's own scores (FuseContext.spare) makes no volume
+        fused = ([] if self.owns_scores() and getattr(self.fuser, "over_scores", False)
+                 else volumes(self.fuser))
         later = volumes(self.selector)
         # the match's own scores, fused and let go, leave their volumes for the selector's
         # (buffers.empty_volume); all but one, as a fuser may hand one on as its output
@@ -396,9 +398,11 @@ class Pipeline:
         elif rows is None:
             scores = self.score(seen, support)
             lap("score")
-            inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support))
-            if self.owns_scores():
-                # let go once fused (as in strips): the selector's volumes take their room
+            # scores no cache holds are the match's own: the fuser may write over one of them,
+            # and they are let go once fused (as in strips), for the selector to reuse
+            own = self.owns_scores()
+            inputs = self.fuse(scores, FuseContext(pair.left, pair.right, support, spare=own))
+            if own:
                 scores = {}
             lap("fuse")
             best, extras = self.selector.select(inputs, ds)

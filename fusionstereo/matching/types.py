@@ -251,7 +251,9 @@ class FuseContext:
     cover, when the pair is matched in strips of rows (None: all; the views then hold a
     margin of rows around the strip, so that windows see what they would whole); ``pair``:
     the whole pair's (left, right) views when these are a strip's, for measures of the pair
-    (None: ``left`` and ``right`` are whole).
+    (None: ``left`` and ``right`` are whole); ``spare``: the scores' volumes are the match's
+    own and nothing reads them after the fuser, which may write its output over one of them
+    rather than touch a new volume.
     """
 
     left: np.ndarray
@@ -259,6 +261,7 @@ class FuseContext:
     support: object
     rows: tuple[int, int] | None = None
     pair: tuple[np.ndarray, np.ndarray] | None = None
+    spare: bool = False
 
     def whole(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole pair's (left, right) views, in strips as whole."""

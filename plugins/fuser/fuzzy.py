@@ -40,6 +40,8 @@ class FuzzyFuser(Fuser):
     name = "fuzzy"
     summary = "a rule base rates each (region, disparity) from scores and confidences"
     uses_views = True
+    # told FuseContext.spare, the rated path writes the fused volume over the first score's
+    over_scores = True
     parameters = {
         "rulebase": Param(str, DEFAULT_RULEBASE, "rule-base plugin name or .fis/.toml path"),
         "inputs": Param(list, None, "the rule base's inputs in order: cost labels or confidence "
@@ -111,7 +113,7 @@ class FuzzyFuser(Fuser):
         # the system's own exact paths first (the same numbers as before for two costs)
         if (not all(per_region) and not rated.unsupported(system, per_region)
                 and (any(per_region) or volume.separable_inputs(system, per_region) is None)):
-            fused = rated.rate(system, planes)
+            fused = rated.rate(system, planes, over=context is not None and context.spare)
         else:
             fused = system.rate(*planes, tolerance=self.tolerance)
         lo, hi = system.outputs[0].range
