@@ -219,7 +219,7 @@ def test_a_request_takes_the_room_of_a_larger_volume_this_match_let_go():
     assert buffers.release() == 27 * m // 2
 
 
-def test_a_one_shot_match_lends_its_fused_scores_room_to_sgm_with_the_same_map(registry):
+def test_a_one_shot_match_fuses_over_its_own_scores_with_the_same_map(registry):
     from fusionstereo.matching.cache import StageCache, one_shot_cache
     from fusionstereo.matching.pipeline import Pipeline
 
@@ -235,8 +235,9 @@ def test_a_one_shot_match_lends_its_fused_scores_room_to_sgm_with_the_same_map(r
         del cache
     kept, own = made
     assert np.array_equal(kept.values, own.values, equal_nan=True)
-    # both make the three costs' volumes and the fused one; where no cache keeps the costs'
-    # (a one-shot match), SGM's 8-bit costs and sums take two of them once fused
-    assert kept.counts["allocated"] == own.counts["allocated"] == 4
-    assert own.counts["reused"] - kept.counts["reused"] == 2
+    # a cache keeps the three costs' volumes: the fused one is a fourth (each made ahead and
+    # taken once); a one-shot match writes it over one of its costs', and SGM's 8-bit costs
+    # and sums take the other two costs' room
+    assert kept.counts == {"allocated": 4, "reused": 4}
+    assert own.counts == {"allocated": 3, "reused": 3 + 2}
     buffers.release()
