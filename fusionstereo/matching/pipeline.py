@@ -303,7 +303,8 @@ class Pipeline:
                  else volumes(self.fuser))
         later = volumes(self.selector)
         # the match's own scores, fused and let go, leave their volumes for the selector's
-        # (buffers.empty_volume); all but one, as a fuser may hand one on as its output
+        # (buffers.empty_volume); all but one, which a fuser may write its output over or
+        # hand on as it is
         room = sorted(buffers.volume_bytes(*v) for v in wanted)[1:]
         if not (self.owns_scores() and self.fuser is not None and room and len(later) <= len(room)
                 and room[0] >= buffers.MIN_BYTES
