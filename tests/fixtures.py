@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fusionstereo.matching.tomlwrite import dumps, toml_value
@@ -179,6 +180,15 @@ def synthetic_pair(width, height, max_disparity, seed, **params):
     return get_registry().create("dataset", "synthetic", {
         "width": width, "height": height, "max_disparity": max_disparity, "seeds": [seed],
         **params}).load(f"seed-{seed}")
+
+
+def holed_volume(rng, D, H, W, holes):
+    """A D x H x W float32 volume of uniform scores with NaN holes: each score missing with
+    probability ``holes``, and whole pixels (every disparity) with ``holes / 3``."""
+    v = rng.random((D, H, W)).astype(np.float32)
+    v[rng.random(v.shape) < holes] = np.nan
+    v[:, rng.random((H, W)) < holes / 3] = np.nan
+    return v
 
 
 def benchmark_module(name):

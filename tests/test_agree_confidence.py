@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from fusionstereo.matching.types import FuseContext, Support
 from fusionstereo_plugins.fuser import agreement, confidence
 
-from fixtures import RAMP
+from fixtures import RAMP, holed_volume
 
 SUPPORT = Support(mode="pixels", radius=1)
 
@@ -54,9 +54,7 @@ def test_agreement_is_lr_and_its_box_share_the_loops(seed, D, H, W, holes, lo, r
     kernel's per-pixel agreement is the loops', NaN where every score is, and lr:COST's
     where no score is NaN; its box share is the loops'."""
     rng = np.random.default_rng(seed)
-    v = rng.random((D, H, W)).astype(np.float32)
-    v[rng.random(v.shape) < holes] = np.nan
-    v[:, rng.random((H, W)) < holes / 3] = np.nan
+    v = holed_volume(rng, D, H, W, holes)
     ds = np.arange(lo, lo + D)
     got = agreement.agreement(v, ds)
     np.testing.assert_array_equal(got, _reference(v, ds))

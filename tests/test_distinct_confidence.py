@@ -11,7 +11,7 @@ from fusionstereo import Scores
 from fusionstereo.matching.types import FuseContext, Support
 from fusionstereo_plugins.fuser import confidence, distinct
 
-from fixtures import RAMP, term
+from fixtures import RAMP, holed_volume, term
 
 SUPPORT = Support(mode="pixels", radius=1)
 SHIFT = 5
@@ -72,9 +72,7 @@ def test_distinctness_equals_the_reference(seed, D, H, W, holes, lo, radius):
     default box and any other: the kernel gives the numpy reference's share, in [0, 1], and
     the same twice."""
     rng = np.random.default_rng(seed)
-    v = rng.random((D, H, W)).astype(np.float32)
-    v[rng.random(v.shape) < holes] = np.nan
-    v[:, rng.random((H, W)) < holes / 3] = np.nan
+    v = holed_volume(rng, D, H, W, holes)
     ds = np.arange(lo, lo + D)
     got = distinct.distinctness(v, ds)
     assert got == pytest.approx(_reference(v, ds), abs=1e-9)
