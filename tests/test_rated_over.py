@@ -31,16 +31,19 @@ def _planes(per_region, pair, rng):
 
 @settings(max_examples=30, deadline=None)
 @given(case=rule_bases(), seed=st.integers(0, 2 ** 16),
-       first=st.sampled_from(["own", "shared", "strided"]))
+       first=st.sampled_from(["own", "shared", "strided", "read-only"]))
 def test_rated_over_the_first_score_gives_the_same_bytes(case, seed, first):
     """``first``: the first score a C-contiguous volume of its own, the second score's memory
-    too, or in Fortran order (the last two not written over)."""
+    too, in Fortran order, or read-only beside writable others (the last three not written
+    over)."""
     system, per_region, pair = case
     planes = _planes(per_region, pair, np.random.default_rng(seed))
     if first == "shared":
         planes[1] = planes[0]
     elif first == "strided":
         planes[0] = np.asfortranarray(planes[0])
+    elif first == "read-only":
+        planes[0].flags.writeable = False
     want = rated.rate(system, [p.copy() for p in planes])
     before = planes[0].copy()
     got = rated.rate(system, planes, over=True)

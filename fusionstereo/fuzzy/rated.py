@@ -337,6 +337,10 @@ def rate(system: FuzzySystem, planes: list[np.ndarray], over: bool = False) -> n
     hi = np.array([system.inputs[i].range[1] for i in score_idx], dtype)
     planes_c = tuple(np.ascontiguousarray(planes[i], np.float32).reshape(D, n)
                      for i in score_idx)
+    if len({p.flags.writeable for p in planes_c}) > 1:
+        # numba types a read-only array apart from a writable one, and the kernel indexes
+        # the scores as one tuple of a type: the read-only ones (a cache's) are copied
+        planes_c = tuple(p if p.flags.writeable else p.copy() for p in planes_c)
     no_fire = system.outputs[0].range[0] * 0.5 + system.outputs[0].range[1] * 0.5
     if system.no_fire == "nan":
         no_fire = np.nan
